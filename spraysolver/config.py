@@ -31,7 +31,14 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 from pydantic.fields import FieldInfo
 
+from spraysolver.coupling.deposition import DEPOSITIONS
+from spraysolver.coupling.interpolation import INTERPOLATIONS
 from spraysolver.gas.thermo import R_UNIVERSAL
+from spraysolver.spray.droplet import DRAG, EVAPORATION, HEAT
+from spraysolver.spray.fuels import FUELS
+from spraysolver.spray.injection import SAMPLING_METHODS
+from spraysolver.spray.parcels import Parcels as ParcelStore
+from spraysolver.spray.scaling import RULES as PARCEL_RULES
 
 CASE_FILE = "case.toml"
 
@@ -111,6 +118,18 @@ class Time(_Strict):
     max_steps: int = Field(
         10_000_000, ge=1, le=INT64_MAX, description="stop with a failure after this many steps"
     )
+    parcel_cfl: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] | None = Field(
+        None,
+        description="also limit the step so that no parcel crosses more than this fraction "
+        "of a cell (1); spray only",
+    )
+    lifetime_fraction: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] | None = (
+        Field(
+            None,
+            description="also limit the step to this fraction of the shortest remaining "
+            "droplet lifetime, extrapolated from the last step with the d2-law (1); spray only",
+        )
+    )
 
 
 class Output(_Strict):
@@ -119,6 +138,239 @@ class Output(_Strict):
     interval: Positive | None = Field(
         None, description="time between field outputs (s); default time.end / 10"
     )
+    parcels: bool = Field(
+        False, description="also write parcel snapshots to parcels.nc at every output"
+    )
+
+
+# --------------------------------------------------------------------------- spray
+
+
+class MonodisperseSize(_Strict):
+    """``size = {type = "monodisperse", d = ...}``: every droplet has diameter ``d``."""
+
+    type: Literal["monodisperse"] = Field(description="size distribution")
+    d: Positive = Field(description="droplet diameter (m)")
+
+
+class RosinRammlerSize(_Strict):
+    """``size = {type = "rosin-rammler", ...}``: mass fraction above ``d`` is
+    ``exp(-(d/x_char)^q)``, truncated to ``[d_min, d_max]``."""
+
+    type: Literal["rosin-rammler"] = Field(description="size distribution")
+    x_char: Positive = Field(description="characteristic diameter X (m)")
+    q: Positive = Field(description="spread exponent q (1)")
+    d_min: Positive = Field(description="smallest diameter (m)")
+    d_max: Positive = Field(description="largest diameter (m)")
+
+
+class LogNormalSize(_Strict):
+    """``size = {type = "log-normal", ...}``: ``ln d`` of the mass is normal with median
+    ``ln d_mmd`` and deviation ``sigma``, truncated to ``[d_min, d_max]``."""
+
+    type: Literal["log-normal"] = Field(description="size distribution")
+    d_mmd: Positive = Field(description="mass median diameter of the untruncated law (m)")
+    sigma: Positive = Field(description="standard deviation of ln d (1)")
+    d_min: Positive = Field(description="smallest diameter (m)")
+    d_max: Positive = Field(description="largest diameter (m)")
+
+
+Size = Annotated[
+    MonodisperseSize | RosinRammlerSize | LogNormalSize, Field(discriminator="type")
+]
+
+
+class UniformLoading(_Strict):
+    """``profile_x = {type = "uniform"}``: the same loading across the cloud."""
+
+    type: Literal["uniform"] = Field(description="loading profile")
+
+
+class FourierLoading(_Strict):
+    """``profile_x = {type = "fourier", cos = [...], sin = [...]}``: loading proportional to
+    ``1 + sum_k cos[k] cos(2 pi k xi) + sin[k] sin(2 pi k xi)`` across the cloud,
+    ``xi = (x - x0)/(x1 - x0)``; must stay >= 0."""
+
+    type: Literal["fourier"] = Field(description="loading profile")
+    cos: list[Finite] = Field([], description="cosine amplitudes relative to the mean (1)")
+    sin: list[Finite] = Field([], description="sine amplitudes relative to the mean (1)")
+
+
+class TabulatedLoading(_Strict):
+    """``profile_x = {type = "tabulated", values = [...]}``: piecewise-linear loading through
+    ``values`` at equally spaced points across the cloud (relative, any scale)."""
+
+    type: Literal["tabulated"] = Field(description="loading profile")
+    values: Annotated[list[NonNegative], Field(min_length=2)] = Field(
+        description="relative loading at equally spaced points, ends included (1)"
+    )
+
+
+Loading = Annotated[
+    UniformLoading | FourierLoading | TabulatedLoading, Field(discriminator="type")
+]
+_UNIFORM_LOADING = UniformLoading(type="uniform")
+
+
+class Cloud(_Strict):
+    """``[[spray.cloud]]``: droplets filling a region at t = 0.
+
+    The liquid mass is ``loading`` times the region's volume (per m2 of cross-section in 1D,
+    per m of depth in 2D), spread with the profiles; the parcel number comes from
+    ``[parcels]``.
+    """
+
+    x: Interval | None = Field(None, description="x extent [x0, x1] (m); default the domain")
+    y: Interval | None = Field(
+        None, description="y extent [y0, y1] (m; 2D only); default the domain"
+    )
+    loading: Positive = Field(description="mean liquid mass per volume over the region (kg m-3)")
+    profile_x: Loading = Field(_UNIFORM_LOADING, description="loading profile along x")
+    profile_y: Loading = Field(_UNIFORM_LOADING, description="loading profile along y (2D only)")
+    size: Size = Field(description="droplet size distribution (mass-weighted)")
+    u: Finite = Field(0.0, description="droplet x velocity (m s-1)")
+    v: Finite = Field(0.0, description="droplet y velocity (m s-1; 2D only)")
+    T: Positive = Field(300.0, description="droplet temperature (K)")
+
+
+class Injector(_Strict):
+    """``[[spray.injector]]``: a nozzle releasing liquid at a constant mass flow rate.
+
+    Parcels of equal mass are released at evenly spaced times over the duration (the parcel
+    number over the whole duration comes from ``[parcels]``). A ``cone`` spreads the
+    directions uniformly in angle within ``half_angle`` of ``direction`` (a planar fan in 2D;
+    in 1D only the speed along x is reduced by ``cos(angle)``).
+    """
+
+    type: Literal["cone", "point"] = Field(description="kind of injector")
+    position: Annotated[list[Finite], Field(min_length=1, max_length=2)] = Field(
+        description="nozzle position, [x] in 1D or [x, y] in 2D (m)"
+    )
+    direction: Annotated[list[Finite], Field(min_length=1, max_length=2)] = Field(
+        description="injection direction, [dx] in 1D or [dx, dy] in 2D (any length > 0)"
+    )
+    half_angle: Annotated[float, Field(ge=0.0, le=math.pi / 2, allow_inf_nan=False)] = Field(
+        0.0, description="cone half-angle (rad); cone only"
+    )
+    speed: NonNegative = Field(description="injection speed (m s-1)")
+    mass_flow_rate: Positive = Field(
+        description="liquid mass flow rate (kg s-1 per m2 in 1D, per m of depth in 2D)"
+    )
+    start: NonNegative = Field(0.0, description="start of the injection (s)")
+    duration: Positive = Field(description="duration of the injection (s)")
+    T: Positive = Field(300.0, description="droplet temperature (K)")
+    size: Size = Field(description="droplet size distribution (mass-weighted)")
+
+
+class CustomFuel(_Strict):
+    """``[spray.custom_fuel]``: a single-component liquid given by its correlations (used
+    with ``spray.fuel = "custom"``; see ``spraysolver/spray/fuels.py`` for the equations)."""
+
+    name: str = Field("custom", description="name shown in outputs")
+    molar_mass: Positive = Field(description="molar mass (kg mol-1)")
+    T_boil: Positive = Field(description="normal boiling point, at 101325 Pa (K)")
+    T_crit: Positive = Field(description="critical temperature (K)")
+    latent_heat: Positive = Field(description="latent heat at T_latent_ref (J kg-1)")
+    T_latent_ref: Positive | None = Field(
+        None, description="temperature of latent_heat (K); default T_boil"
+    )
+    density: Annotated[list[Finite], Field(min_length=1, max_length=4)] = Field(
+        description="liquid density: [rho] constant (kg m-3) or DIPPR-105 [A, B, C, D]"
+    )
+    cp_liquid: Annotated[list[Finite], Field(min_length=1, max_length=5)] = Field(
+        description="liquid heat capacity polynomial in T, ascending (J kg-1 K-1)"
+    )
+    cp_vapour: Positive = Field(description="vapour heat capacity (J kg-1 K-1)")
+    diffusion_volume: Positive = Field(description="Fuller diffusion volume of the vapour (1)")
+    antoine: Annotated[list[Finite], Field(min_length=3, max_length=3)] | None = Field(
+        None, description="Antoine [A, B, C] of log10(p_sat/Pa); default Clausius-Clapeyron"
+    )
+    watson_exponent: Positive = Field(0.38, description="exponent of Watson's relation (1)")
+
+
+class Spray(_Strict):
+    """``[spray]``: the liquid, its droplet models and where droplets come from.
+
+    Parcels follow the gas boundary kinds: they wrap at periodic sides, leave through
+    outflow and inflow sides (their mass, momentum and energy are reported), and reflect or
+    stick at walls (``walls``). The vapour species of the gas is the fuel's vapour.
+    """
+
+    fuel: Literal[tuple(FUELS) + ("custom",)] = Field(  # type: ignore[valid-type]
+        "n-heptane", description='liquid from the fuel library, or "custom"'
+    )
+    custom_fuel: CustomFuel | None = Field(
+        None, description='the liquid when fuel = "custom", see [spray.custom_fuel]'
+    )
+    drag: Literal[tuple(DRAG)] = Field(  # type: ignore[valid-type]
+        "schiller-naumann", description="drag law"
+    )
+    heat: Literal[tuple(HEAT)] = Field(  # type: ignore[valid-type]
+        "ranz-marshall", description="heat transfer"
+    )
+    evaporation: Literal[tuple(EVAPORATION)] = Field(  # type: ignore[valid-type]
+        "spalding", description="evaporation model"
+    )
+    d2_rate: Positive | None = Field(
+        None, description="d2-law constant K of d(d^2)/dt = -K (m2 s-1); d2-law only"
+    )
+    walls: Literal["reflect", "stick"] = Field(
+        "reflect", description="what parcels do at a gas wall"
+    )
+    cloud: list[Cloud] = Field([], description="initial clouds, see [[spray.cloud]]")
+    injector: list[Injector] = Field([], description="injectors, see [[spray.injector]]")
+
+
+class Parcels(_Strict):
+    """``[parcels]``: how many parcels represent the liquid (DESIGN.md section 1).
+
+    Each cloud and each injector gets ``N(nx) = n_ref (nx / nx_ref)^(d + b)`` parcels (over
+    its whole duration for an injector), ``d`` the dimension, rounded to the nearest integer
+    (at least 1); the droplet count per parcel makes the mass exact. ``b`` is set by the
+    rule: ``fixed-total`` gives ``N = n_ref`` (b = -d), ``fixed-per-cell`` b = 0, ``power``
+    b = ``exponent``, ``target-order`` b = 2 ``order`` - 1.
+    """
+
+    rule: Literal[PARCEL_RULES] = Field(  # type: ignore[valid-type]
+        "fixed-per-cell", description="parcel-scaling rule"
+    )
+    exponent: Finite | None = Field(None, description="b of rule power (1); power only")
+    order: Positive | None = Field(
+        None, description="target order p of rule target-order (1); target-order only"
+    )
+    n_ref: Positive = Field(1000.0, description="parcels per source on the reference mesh")
+    nx_ref: int = Field(64, ge=1, le=INT64_MAX, description="cells in x of the reference mesh")
+    sampling: Literal[SAMPLING_METHODS] = Field(  # type: ignore[valid-type]
+        "random",
+        description="unit sequence behind positions, sizes and angles: pseudo-random, "
+        "stratified (one point per stratum), scrambled Sobol', or a deterministic lattice",
+    )
+
+
+class Coupling(_Strict):
+    """``[coupling]``: how gas and parcels exchange information.
+
+    ``strang`` splitting advances the gas half a step, the parcels a full step (seeing the
+    gas at the step's midpoint, estimated with the previous step's sources, at their
+    midpoint positions) and the gas another half step: second order in time. ``lie``
+    advances the gas, then the parcels seeing the gas and their positions at the start of
+    their step: first order, for comparison.
+    """
+
+    interpolation: Literal[tuple(INTERPOLATIONS)] = Field(  # type: ignore[valid-type]
+        "linear", description="gas -> parcel interpolation"
+    )
+    deposition: Literal[tuple(DEPOSITIONS)] = Field(  # type: ignore[valid-type]
+        "nearest", description="parcel -> gas source deposition kernel"
+    )
+    bandwidth: Positive = Field(
+        2.0, description="Epanechnikov half-width, in bandwidth_unit; epanechnikov only"
+    )
+    bandwidth_unit: Literal["cells", "m"] = Field(
+        "cells", description="unit of bandwidth: cells, or metres (fixed under refinement)"
+    )
+    splitting: Literal["strang", "lie"] = Field("strang", description="operator splitting")
+    two_way: bool = Field(True, description="false: the parcels do not act on the gas")
 
 
 class Species(_Strict):
@@ -245,6 +497,9 @@ class Case(_Strict):
     initial: Initial = Field(description="initial gas state, see [initial]")
     boundary: Boundary = Field(Boundary(), description="boundary conditions, see [boundary]")
     output: Output = Field(Output(), description="output control, see [output]")
+    spray: Spray | None = Field(None, description="the liquid phase, see [spray]")
+    parcels: Parcels = Field(Parcels(), description="parcel numbers, see [parcels]")
+    coupling: Coupling = Field(Coupling(), description="gas-parcel coupling, see [coupling]")
 
     @property
     def cfl(self) -> float | None:
@@ -265,6 +520,18 @@ class Case(_Strict):
         keys), and in 1D the (zero) ``v`` of every state is left out.
         """
         data = self.model_dump(mode="python", exclude_none=True)
+        if self.spray is None:  # [parcels] and [coupling] apply to a spray only
+            del data["parcels"], data["coupling"], data["output"]["parcels"]
+        else:
+            del data["gas"]["vapor"]  # the fuel's vapour
+            if self.coupling.deposition != "epanechnikov":
+                del data["coupling"]["bandwidth"], data["coupling"]["bandwidth_unit"]
+            for injector in data["spray"]["injector"]:
+                if injector["type"] == "point":
+                    del injector["half_angle"]
+            if self.mesh.dim == 1:
+                for cloud in data["spray"]["cloud"]:
+                    del cloud["profile_y"], cloud["v"]
         sides = data["boundary"]
         for name, side in sides.items():
             if side["type"] != "inflow":
@@ -306,6 +573,8 @@ def _is_model(annotation: Any) -> bool:
 def models_of(annotation: Any) -> tuple[type[BaseModel], ...]:
     """The model classes a field holds: one, several (a tagged union), or none (a value)."""
     bare, _ = _unwrap(annotation)
+    if get_origin(bare) is list:
+        bare, _ = _unwrap(get_args(bare)[0])
     if _is_model(bare):
         return (bare,)
     if get_origin(bare) in (Union, types.UnionType):
@@ -453,7 +722,10 @@ def _walk(loc: tuple) -> tuple[list[str], FieldInfo | None, type[BaseModel] | No
     field = holder = index = None
     for part in loc:
         if isinstance(part, int):
-            index = part
+            if field is not None and get_origin(_unwrap(field.annotation)[0]) is list and candidates:
+                parts[-1] += f"[{part}]"  # an array of tables: name the table
+            else:
+                index = part
             continue
         if len(candidates) > 1:
             chosen = [m for m in candidates if tag_of(m) == part]
@@ -470,7 +742,7 @@ def _walk(loc: tuple) -> tuple[list[str], FieldInfo | None, type[BaseModel] | No
 def _describe(error: dict) -> tuple[str, str]:
     """Turn one pydantic error into ``(dotted key, what is allowed)``."""
     parts, field, holder, index = _walk(error["loc"])
-    key = ".".join(_key_text(p) for p in parts)
+    key = ".".join(p if re.fullmatch(r"[A-Za-z0-9_-]+\[\d+\]", p) else _key_text(p) for p in parts)
     kind = error["type"]
     got = error.get("input")
     if kind == "extra_forbidden":
@@ -654,6 +926,18 @@ RULES = (
     'A `riemann` `position` lies strictly inside the domain along `axis`; `axis = "y"` needs 2D.',
     "A `density-wave` has one `wavenumber` per dimension and periodic boundaries.",
     "Each species needs `cp` > R = R_universal / `molar_mass` (so that gamma > 1).",
+    "`[parcels]`, `[coupling]`, `time.parcel_cfl`, `time.lifetime_fraction` and"
+    " `output.parcels` need a `[spray]` table, which needs at least one cloud or injector.",
+    "With a `[spray]`, the vapour species is the fuel's: `gas.vapor` is refused.",
+    '`spray.custom_fuel` is required exactly when `spray.fuel = "custom"`;'
+    ' `spray.d2_rate` exactly when `spray.evaporation = "d2-law"`.',
+    "`parcels.exponent` is required for (and only for) rule `power`, `parcels.order` for"
+    " `target-order`; `coupling.bandwidth` and `bandwidth_unit` apply to `epanechnikov` only.",
+    "A cloud lies inside the domain; in 1D it takes no `y`, `v` or `profile_y`.",
+    "An injector's `position` ([x] in 1D, [x, y] in 2D) lies inside the domain, its"
+    " `direction` has the same length and is not zero; `half_angle` is for cones only.",
+    f"The parcels must fit in half of the machine's memory, at about"
+    f" {ParcelStore.BYTES_PER_PARCEL * 2} bytes per parcel.",
 )
 """The rules ``_check_consistency`` applies, in words (rendered in the case reference)."""
 
@@ -715,6 +999,7 @@ def _check_consistency(case: Case) -> None:
         raise ConfigError("", "time.dt", "give time.cfl or time.dt, not both")
     _check_boundaries(case)
     _check_initial(case)
+    _check_spray(case)
 
 
 def _check_boundaries(case: Case) -> None:
@@ -785,3 +1070,120 @@ def _check_initial(case: Case) -> None:
                 f"must exceed the gas constant R = {R:.6g} J kg-1 K-1 of molar_mass "
                 f"{species.molar_mass} kg mol-1 (got {species.cp})",
             )
+
+
+_SPRAY_ONLY = (
+    ("time", "parcel_cfl"),
+    ("time", "lifetime_fraction"),
+    ("output", "parcels"),
+)
+
+
+def _check_spray(case: Case) -> None:
+    from spraysolver import spray_case  # builds the spray objects, which validates them
+
+    spray, dim = case.spray, case.mesh.dim
+    if spray is None:
+        for table in ("parcels", "coupling"):
+            if getattr(case, table).model_fields_set:
+                raise ConfigError("", table, "only allowed with a [spray] table")
+        for table, key in _SPRAY_ONLY:
+            if key in getattr(case, table).model_fields_set:
+                raise ConfigError("", f"{table}.{key}", "only allowed with a [spray] table")
+        return
+    if "vapor" in case.gas.model_fields_set:
+        raise ConfigError(
+            "", "gas.vapor", "not allowed with a [spray]: the vapour is spray.fuel's vapour"
+        )
+    if not spray.cloud and not spray.injector:
+        raise ConfigError(
+            "", "spray", "needs at least one [[spray.cloud]] or [[spray.injector]]"
+        )
+    if (spray.fuel == "custom") != (spray.custom_fuel is not None):
+        if spray.custom_fuel is None:
+            raise ConfigError("", "spray.custom_fuel", 'required when spray.fuel = "custom"')
+        raise ConfigError("", "spray.custom_fuel", 'only allowed when spray.fuel = "custom"')
+    if (spray.evaporation == "d2-law") != (spray.d2_rate is not None):
+        if spray.d2_rate is None:
+            raise ConfigError(
+                "", "spray.d2_rate",
+                'required when spray.evaporation = "d2-law" (a finite number > 0, m2 s-1)',
+            )  # fmt: skip
+        raise ConfigError("", "spray.d2_rate", 'only allowed when spray.evaporation = "d2-law"')
+    _check_parcels(case)
+    for n, cloud in enumerate(spray.cloud):
+        key = f"spray.cloud[{n}]"
+        if dim == 1:
+            for name in ("y", "v", "profile_y"):
+                if name in cloud.model_fields_set:
+                    raise ConfigError("", f"{key}.{name}", "only allowed when mesh.dim = 2")
+        for axis in ("x", "y") if dim == 2 else ("x",):
+            extent = getattr(cloud, axis)
+            domain = getattr(case.mesh, axis)
+            if extent is not None and not domain[0] <= extent[0] < extent[1] <= domain[1]:
+                raise ConfigError(
+                    "", f"{key}.{axis}",
+                    f"must be [{axis}0, {axis}1] with {axis}1 > {axis}0 inside the domain "
+                    f"{_short(domain)} (got {_short(extent)})",
+                )  # fmt: skip
+    for n, injector in enumerate(spray.injector):
+        key = f"spray.injector[{n}]"
+        for name in ("position", "direction"):
+            value = getattr(injector, name)
+            if len(value) != dim:
+                shape = "[x]" if dim == 1 else "[x, y]"
+                raise ConfigError(
+                    "", f"{key}.{name}", f"needs {dim} number(s), {shape}, when mesh.dim = {dim}"
+                )
+        inside = [case.mesh.x] + ([case.mesh.y] if dim == 2 else [])
+        if not all(lo <= c <= hi for c, (lo, hi) in zip(injector.position, inside, strict=True)):
+            raise ConfigError(
+                "", f"{key}.position",
+                f"must lie inside the domain (got {_short(injector.position)})",
+            )  # fmt: skip
+        if not any(c != 0.0 for c in injector.direction):
+            raise ConfigError("", f"{key}.direction", "must not be zero")
+        if injector.type == "point" and "half_angle" in injector.model_fields_set:
+            raise ConfigError("", f"{key}.half_angle", 'only allowed when type = "cone"')
+    try:
+        spray_case.build_fuel(spray)
+    except ValueError as err:
+        raise ConfigError("", "spray.custom_fuel", str(err)) from None
+    for kind, sources in (("cloud", spray.cloud), ("injector", spray.injector)):
+        for n, source in enumerate(sources):
+            try:
+                spray_case.build_size(source.size)
+            except ValueError as err:
+                raise ConfigError("", f"spray.{kind}[{n}].size", str(err)) from None
+            if kind == "cloud":
+                for axis in ("profile_x", "profile_y"):
+                    try:
+                        spray_case.build_profile(getattr(source, axis))
+                    except ValueError as err:
+                        raise ConfigError("", f"spray.cloud[{n}].{axis}", str(err)) from None
+    parcels = spray_case.scaling_rule(case.parcels).n_int(case.mesh.nx, dim)
+    parcels *= len(spray.cloud) + len(spray.injector)
+    need = parcels * ParcelStore.BYTES_PER_PARCEL * 2
+    have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if need > 0.5 * have:
+        raise ConfigError(
+            "", "parcels.n_ref",
+            f"{parcels:.3g} parcels need about {need / 2**30:.3g} GiB, more than half of this "
+            f"machine's {have / 2**30:.1f} GiB; use fewer parcels",
+        )  # fmt: skip
+
+
+def _check_parcels(case: Case) -> None:
+    parcels, coupling = case.parcels, case.coupling
+    for name, rule in (("exponent", "power"), ("order", "target-order")):
+        given = getattr(parcels, name) is not None
+        if given != (parcels.rule == rule):
+            if not given:
+                raise ConfigError("", f"parcels.{name}", f'required when parcels.rule = "{rule}"')
+            raise ConfigError("", f"parcels.{name}", f'only allowed when parcels.rule = "{rule}"')
+    if coupling.deposition != "epanechnikov":
+        for name in ("bandwidth", "bandwidth_unit"):
+            if name in coupling.model_fields_set:
+                raise ConfigError(
+                    "", f"coupling.{name}", 'only allowed when coupling.deposition = "epanechnikov"'
+                )

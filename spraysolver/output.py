@@ -17,7 +17,8 @@ import numpy as np
 
 FIELDS_FILE = "fields.nc"
 RUN_FILE = "run.json"
-OUTPUT_FILES = (FIELDS_FILE, RUN_FILE, "parcels.nc")
+PARCELS_FILE = "parcels.nc"
+OUTPUT_FILES = (FIELDS_FILE, RUN_FILE, PARCELS_FILE)
 
 # name: (units, long_name); "{L}" is replaced by the per-depth unit of a domain total
 FIELD_ATTRS = {
@@ -38,6 +39,21 @@ SERIES_ATTRS = {
     "momentum_y": ("kg m s-1 {L}", "gas plus liquid y momentum in the domain"),
     "total_energy": ("J {L}", "gas plus liquid total energy in the domain"),
     "n_parcels": ("1", "computational parcels in the domain"),
+    "vapor_mass": ("kg {L}", "fuel vapour mass in the gas"),
+    "injected_mass": ("kg {L}", "liquid mass released by the injectors so far"),
+    "outflow_mass": ("kg {L}", "liquid mass carried out through open boundaries so far"),
+    "penetration": ("m", "distance from the first injector holding 95 % of the liquid mass"),
+    "sauter_mean_diameter": ("m", "Sauter mean diameter D32 of the droplets in the domain"),
+}
+
+PARCEL_ATTRS = {
+    "x": ("m", "parcel position, x"),
+    "y": ("m", "parcel position, y"),
+    "u": ("m s-1", "parcel velocity, x component"),
+    "v": ("m s-1", "parcel velocity, y component"),
+    "d": ("m", "droplet diameter"),
+    "T": ("K", "droplet temperature"),
+    "count": ("1", "droplets per parcel"),
 }
 
 
@@ -99,6 +115,40 @@ class FieldWriter:
             for name in self.series_names:
                 ds[name][n] = series[name]
         self.count += 1
+
+
+class ParcelWriter:
+    """Parcel snapshots in ``parcels.nc``: a CF contiguous ragged array (CF-1.10 section
+    9.3.3) along the unlimited ``parcel`` dimension, ``row_size(time)`` parcels per output."""
+
+    def __init__(self, path: Path, dim: int, attributes: dict[str, object]) -> None:
+        self.path = Path(path)
+        self.names = ["x", "u", "d", "T", "count"] if dim == 1 else list(PARCEL_ATTRS)
+        self.count = 0
+        self.written = 0
+        with netCDF4.Dataset(self.path, "w", format="NETCDF4") as ds:
+            ds.setncatts({**attributes, "featureType": "point"})
+            ds.createDimension("time", None)
+            ds.createDimension("parcel", None)
+            t = ds.createVariable("time", "f8", ("time",))
+            t.setncatts({"units": "s", "long_name": "simulated time", "axis": "T"})
+            rows = ds.createVariable("row_size", "i8", ("time",))
+            rows.setncatts({"long_name": "parcels in each snapshot", "sample_dimension": "parcel"})
+            for name in self.names:
+                units, long_name = PARCEL_ATTRS[name]
+                var = ds.createVariable(f"parcel_{name}", "f8", ("parcel",))
+                var.setncatts({"units": units, "long_name": long_name})
+
+    def append(self, time: float, parcels) -> None:
+        """Write the parcels of one output and close the file again."""
+        n, start = parcels.n, self.written
+        with netCDF4.Dataset(self.path, "a") as ds:
+            for name in self.names:
+                ds[f"parcel_{name}"][start : start + n] = getattr(parcels, name)
+            ds["row_size"][self.count] = n
+            ds["time"][self.count] = time
+        self.count += 1
+        self.written += n
 
 
 def write_run_json(out_dir: Path, record: dict) -> None:

@@ -12,14 +12,16 @@ from pathlib import Path
 
 import numpy as np
 
-from spraysolver import __version__
+from spraysolver import __version__, spray_case
 from spraysolver.config import Case, DensityWave, Riemann, State, Uniform
+from spraysolver.coupling.exchange import Coupler
 from spraysolver.gas import initial
 from spraysolver.gas.boundaries import BoundaryCondition
 from spraysolver.gas.solver import Gas
-from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, Mixture
+from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y, Mixture
 from spraysolver.grid import Grid
-from spraysolver.output import FIELDS_FILE, FieldWriter, write_run_json
+from spraysolver.output import FIELDS_FILE, PARCELS_FILE, FieldWriter, ParcelWriter, write_run_json
+from spraysolver.spray.fuels import Carrier
 
 TIME_TOLERANCE = 1e-9
 """A step that would end within this fraction of dt before an output time is stretched to it."""
@@ -58,16 +60,16 @@ class Simulation:
         y = mesh.y if mesh.y is not None else [0.0, 1.0]
         self.grid = Grid(mesh.dim, mesh.nx, mesh.ny or 1, mesh.x[0], mesh.x[1], y[0], y[1])
         gas_cfg = case.gas
-        self.mixture = Mixture.from_species(
-            gas_cfg.carrier.molar_mass,
-            gas_cfg.carrier.cp,
-            gas_cfg.vapor.molar_mass,
-            gas_cfg.vapor.cp,
-        )
+        vapor = (gas_cfg.vapor.molar_mass, gas_cfg.vapor.cp)
+        if case.spray is not None:  # the vapour is the fuel's (same cp_v as the droplet model)
+            fuel = spray_case.build_fuel(case.spray)
+            vapor = (fuel.molar_mass, fuel.cp_vapour)
+        self.mixture = Mixture.from_species(gas_cfg.carrier.molar_mass, gas_cfg.carrier.cp, *vapor)
+        boundaries = self._boundaries()
         self.gas = Gas(
             self.grid,
             self.mixture,
-            self._boundaries(),
+            boundaries,
             flux=gas_cfg.flux,
             reconstruction=gas_cfg.reconstruction,
             integrator=case.time.integrator,
@@ -75,6 +77,19 @@ class Simulation:
         self._initialise()
         self.time = 0.0
         self.steps = 0
+        self.dt_limits: dict[str, int] = {}
+        """How many steps each time-step limit set (``acoustic``, ``fixed``, ``parcel-cfl``,
+        ``lifetime``); the last, shortened step of an output interval counts as ``output``."""
+        self.spray = self.coupler = None
+        if case.spray is not None:
+            kinds = {side: bc.kind for side, bc in boundaries.items()}
+            carrier = Carrier.from_gas_constant(self.mixture.R_c, self.mixture.cv_c)
+            self.spray = spray_case.build_spray(case, self.grid, carrier, kinds)
+            c = case.coupling
+            self.coupler = Coupler(
+                self.gas, kinds, c.interpolation, c.deposition, c.bandwidth, c.bandwidth_unit,
+                c.splitting, c.two_way,
+            )  # fmt: skip
 
     def _boundaries(self) -> dict[str, BoundaryCondition]:
         sides = {}
@@ -101,18 +116,38 @@ class Simulation:
 
     # ------------------------------------------------------------------ stepping
 
-    def stable_dt(self) -> float:
-        """The time step the case asks for: fixed, or CFL / max signal rate (s)."""
+    def stable_dt(self) -> tuple[float, str]:
+        """The time step the case asks for (s) and the limit that set it: ``fixed``, or the
+        acoustic ``cfl / max signal rate``, lowered by the spray limits ``parcel-cfl``
+        (``parcel_cfl / max(|u|/dx + |v|/dy)`` over parcels) and ``lifetime``
+        (``lifetime_fraction`` times the shortest droplet lifetime of the last step)."""
         rate = self.gas.max_signal_rate()
         if not math.isfinite(rate):
             raise RunFailure(self._describe_bad_state())
-        if self.case.time.dt is not None:
-            return self.case.time.dt
-        return self.case.cfl / rate
+        time = self.case.time
+        if time.dt is not None:
+            return time.dt, "fixed"
+        dt, limit = self.case.cfl / rate, "acoustic"
+        if self.spray is not None:
+            p = self.spray.parcels
+            if time.parcel_cfl is not None and p.n:
+                g = self.grid
+                speed = np.abs(p.u) / g.dx + (np.abs(p.v) / g.dy if g.dim == 2 else 0.0)
+                fastest = float(np.max(speed))
+                if fastest > 0.0 and time.parcel_cfl / fastest < dt:
+                    dt, limit = time.parcel_cfl / fastest, "parcel-cfl"
+            if time.lifetime_fraction is not None:
+                life = time.lifetime_fraction * self.coupler.lifetime
+                if life < dt:
+                    dt, limit = life, "lifetime"
+        return dt, limit
 
     def step(self, dt: float) -> None:
         """Advance every component by ``dt`` seconds."""
-        self.gas.advance(dt)
+        if self.coupler is not None:
+            self.coupler.step(self.spray, self.time, dt)
+        else:
+            self.gas.advance(dt)
         self.time += dt
         self.steps += 1
 
@@ -124,12 +159,14 @@ class Simulation:
                 raise RunFailure(
                     f"reached time.max_steps = {self.case.time.max_steps} at t = {self.time:.6g} s"
                 )
-            dt = self.stable_dt()
+            dt, limit = self.stable_dt()
             if self.time + dt >= target - TIME_TOLERANCE * dt:
+                limit = "output" if target - self.time < dt else limit
                 self.step(target - self.time)
                 self.time = target
             else:
                 self.step(dt)
+            self.dt_limits[limit] = self.dt_limits.get(limit, 0) + 1
             if on_step is not None:
                 on_step()
 
@@ -161,27 +198,38 @@ class Simulation:
         W = self.gas.interior(self.gas.update_primitives())
         rho, u, v, p, Y = W
         T = p / (rho * self.mixture.gas_constant(Y))
-        zeros = np.zeros_like(rho)
         out = {"rho": rho, "u": u, "p": p, "T": T, "Y_vapor": Y}
         if self.grid.dim == 2:
             out["v"] = v
-        out["liquid_mass_density"] = zeros
-        out["parcels_per_cell"] = zeros
+        if self.spray is not None:
+            mass, number = self.spray.on_mesh(self.grid)
+        else:
+            mass = number = np.zeros_like(rho)
+        out["liquid_mass_density"] = mass
+        out["parcels_per_cell"] = number
         return out
 
     def series(self) -> dict[str, float]:
         """Domain totals (per unit cross-section in 1D, per unit depth in 2D)."""
         totals = self.gas.totals()
+        liquid = (0.0, 0.0, 0.0, 0.0) if self.spray is None else self.spray.totals()
         out = {
             "gas_mass": totals[RHO],
-            "liquid_mass": 0.0,
-            "total_mass": totals[RHO],
-            "momentum_x": totals[MOM_X],
-            "total_energy": totals[ENERGY],
-            "n_parcels": 0.0,
+            "liquid_mass": liquid[0],
+            "total_mass": totals[RHO] + liquid[0],
+            "momentum_x": totals[MOM_X] + liquid[1],
+            "total_energy": totals[ENERGY] + liquid[3],
+            "n_parcels": 0.0 if self.spray is None else float(self.spray.parcels.n),
         }
         if self.grid.dim == 2:
-            out["momentum_y"] = totals[MOM_Y]
+            out["momentum_y"] = totals[MOM_Y] + liquid[2]
+        if self.spray is not None:
+            out["vapor_mass"] = totals[RHO_Y]
+            out["injected_mass"] = self.spray.injected.mass
+            out["outflow_mass"] = self.spray.parcels.outflow.mass
+            if self.spray.injectors:
+                out["penetration"] = self.spray.penetration(self.spray.injectors[0].position)
+                out["sauter_mean_diameter"] = self.spray.sauter_mean_diameter()
         return out
 
     def attributes(self) -> dict[str, object]:
@@ -196,9 +244,14 @@ class Simulation:
             "seed": self.case.seed,
             "dim": g.dim,
             "dx": g.dx,
-            "parcel_rule": "none",
-            "n_parcels_target": 0,
+            "parcel_rule": self.case.parcels.rule if self.spray is not None else "none",
+            "n_parcels_target": spray_case.n_parcels_target(self.case),
         }
+        if self.spray is not None:
+            rule = spray_case.scaling_rule(self.case.parcels)
+            attrs["parcel_exponent_b"] = rule.exponent_b(g.dim)
+            attrs["parcel_sampling"] = self.case.parcels.sampling
+            attrs["fuel"] = self.spray.fuel.name
         if g.dim == 2:
             attrs["dy"] = g.dy
         return attrs
@@ -241,6 +294,10 @@ class Simulation:
             self.attributes(),
         )
         writer.append(self.time, fields, self.series())
+        parcel_writer = None
+        if self.spray is not None and self.case.output.parcels:
+            parcel_writer = ParcelWriter(out_dir / PARCELS_FILE, self.grid.dim, self.attributes())
+            parcel_writer.append(self.time, self.spray.parcels)
         end, interval = self.case.time.end, self.case.output_interval
         bar = _progress_bar(end, progress)
         try:
@@ -251,6 +308,8 @@ class Simulation:
                     target = end
                 self.advance_to(target, on_step=lambda: bar.update(self.time - bar.n))
                 writer.append(self.time, self.fields(), self.series())
+                if parcel_writer is not None:
+                    parcel_writer.append(self.time, self.spray.parcels)
                 k += 1
                 write_run_json(out_dir, {**record, **self._progress(t0)})
                 if on_output is not None:
@@ -278,11 +337,15 @@ class Simulation:
         return RunResult(steps=self.steps, time=self.time, wall_time=wall, outputs=writer.count)
 
     def _progress(self, t0: float) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "steps": self.steps,
             "time_s": self.time,
             "wall_time_s": round(wallclock.perf_counter() - t0, 6),
+            "dt_limits": dict(sorted(self.dt_limits.items())),
         }
+        if self.spray is not None:
+            out["n_parcels"] = self.spray.parcels.n
+        return out
 
 
 class _NoBar:

@@ -126,7 +126,7 @@ BAD = {
         BASE + "\n[parcel]\nrule = 'fixed-total'\n",
         [],
         "parcel",
-        "allowed here: boundary, description, gas",
+        "unknown table (did you mean 'parcels'?)",
     ),
     "typo-key": (
         edit(("nx = 8", "nxx = 8")),

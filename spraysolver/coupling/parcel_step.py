@@ -2,18 +2,24 @@
 
 For each live parcel ``p`` (Crowe, Sharma & Stock 1977, the particle-source-in-cell method):
 
-1. the gas state at the parcel, ``rho, u, v, p, Y`` interpolated from the primitive array
+1. the gas state at the parcel's sampling position (its position ``x_n``, or with
+   ``midpoint`` the predicted midpoint ``x_n + u_n dt/2`` of its path, wrapped across
+   periodic sides), ``rho, u, v, p, Y`` interpolated from the primitive array
    ``W`` (ghosts filled) with the chosen ``INTERPOLATIONS`` stencil, and
    ``T = p / (rho R(Y))`` with the mixture gas constant of ``spraysolver.gas.thermo``;
 2. ``spray.droplet.droplet_step`` over ``dt`` with that gas state held fixed;
 3. the parcel's exchanges (droplet exchanges times ``count``: evaporated mass, momentum and
-   total energy given to the gas) deposited at the position where the gas was sampled with
+   total energy given to the gas) deposited at the sampling position with
    the chosen ``DEPOSITIONS`` kernel, as volumetric rates ``amount / (V dt)`` into the gas
    source array ``S`` (layout of ``Gas.source``: mass to ``rho`` and to ``rho Y``, momentum
    to ``rho u`` and ``rho v``, energy to ``rho E``);
 4. the position advanced with the mean of the old and new velocities,
    ``x += (u_n + u_{n+1}) dt / 2`` (boundaries are applied afterwards by
    ``Parcels.apply_boundaries``).
+
+Sampling and depositing at the midpoint makes the step second order in time along the
+path (the sources sit where the parcel was on average during the step); at ``x_n`` it is
+first order (the ``lie`` splitting of ``spraysolver.coupling.exchange``).
 
 A droplet that evaporates completely hands over everything it carried and its parcel is
 marked ``DEAD`` (``Parcels.compact`` removes it). Every deposition kernel conserves what it
@@ -28,7 +34,9 @@ from __future__ import annotations
 
 from functools import cache
 
-from spraysolver.coupling.deposition import DEPOSITIONS, deposit_parcel
+import numpy as np
+
+from spraysolver.coupling.deposition import DEPOSITIONS, PERIODIC, deposit_parcel
 from spraysolver.coupling.interpolation import INTERPOLATIONS, gather, stencil
 from spraysolver.jit import kernel
 from spraysolver.spray.droplet import droplet_step
@@ -46,7 +54,7 @@ def parcel_step_kernel(interpolation: str, deposition: str):
         W, thermo, S, inv_volume_dt,
         x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy,
         x, y, u, v, d, T, count, status,
-        dt, fuel, carrier, codes, d2_rate,
+        dt, fuel, carrier, codes, d2_rate, midpoint=False,
     ):  # fmt: skip
         """Advance every ``ALIVE`` parcel by ``dt`` (s) and add its exchanges to ``S``.
 
@@ -55,12 +63,26 @@ def parcel_step_kernel(interpolation: str, deposition: str):
         overwritten); ``inv_volume_dt = 1/(V dt)`` (m-3 s-1); grid arguments as
         ``coupling.interpolation.grid_arguments``; ``bc`` deposition boundary codes;
         ``hx, hy`` Epanechnikov half-widths (cells). Parcel arrays are updated in place.
+
+        Returns the shortest remaining droplet lifetime (s) extrapolated with the d2-law
+        from this step, ``dt d_new^2 / (d_n^2 - d_new^2)`` over the shrinking droplets that
+        survive (``inf`` if none shrinks).
         """
         two_d = inv_dy != 0.0
+        x_wrap = bc[0] == PERIODIC
+        y_wrap = two_d and bc[2] == PERIODIC
+        length_x = nx / inv_dx
+        length_y = ny / inv_dy if two_d else 0.0
+        lifetime = np.inf
         for p in range(x.shape[0]):
             if status[p] != ALIVE or not d[p] > 0.0:
                 continue
-            px, py = x[p], y[p]
+            x_n, y_n = x[p], y[p]
+            px, py = x_n, y_n
+            if midpoint:
+                px = wrap(x_n + 0.5 * dt * u[p], x0, length_x, x_wrap)
+                if two_d:
+                    py = wrap(y_n + 0.5 * dt * v[p], y0, length_y, y_wrap)
             j0, j1, i0, i1, wy, wx = stencil(method, px, py, x0, y0, inv_dx, inv_dy, gx, gy,
                                              nx, ny)  # fmt: skip
             rho_g = gather(W[0], j0, j1, i0, i1, wy, wx)
@@ -69,8 +91,8 @@ def parcel_step_kernel(interpolation: str, deposition: str):
             p_g = gather(W[3], j0, j1, i0, i1, wy, wx)
             Y_g = gather(W[4], j0, j1, i0, i1, wy, wx)
             T_g = p_g / (rho_g * ((1.0 - Y_g) * thermo[0] + Y_g * thermo[2]))
-            u_n, v_n = u[p], v[p]
-            res = droplet_step(u_n, v_n, d[p], T[p], rho_g, u_g, v_g, T_g, p_g, Y_g, dt,
+            u_n, v_n, d_n = u[p], v[p], d[p]
+            res = droplet_step(u_n, v_n, d_n, T[p], rho_g, u_g, v_g, T_g, p_g, Y_g, dt,
                                fuel, carrier, codes, d2_rate)  # fmt: skip
             n = count[p]
             mass = n * res[4] * inv_volume_dt
@@ -80,10 +102,27 @@ def parcel_step_kernel(interpolation: str, deposition: str):
             deposit_parcel(kind, S, amounts, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny,
                            bc, hx, hy)  # fmt: skip
             u[p], v[p], d[p], T[p] = res[0], res[1], res[2], res[3]
-            x[p] = px + 0.5 * (u_n + res[0]) * dt
+            x[p] = x_n + 0.5 * (u_n + res[0]) * dt
             if two_d:
-                y[p] = py + 0.5 * (v_n + res[1]) * dt
-            if not res[2] > 0.0:
+                y[p] = y_n + 0.5 * (v_n + res[1]) * dt
+            d_new = res[2]
+            if not d_new > 0.0:
                 status[p] = DEAD
+            elif d_new < d_n:
+                lifetime = min(lifetime, dt * d_new * d_new / ((d_n - d_new) * (d_n + d_new)))
+        return lifetime
 
     return parcel_step
+
+
+@kernel(inline="always")
+def wrap(s, origin, length, periodic):
+    """Coordinate ``s`` (m) brought back into ``[origin, origin + length)`` across a periodic
+    axis (a parcel moves less than one domain length per step); unchanged otherwise (the
+    coupling kernels clamp positions outside a non-periodic domain to its edge)."""
+    if periodic:
+        if s < origin:
+            s += length
+        elif s >= origin + length:
+            s -= length
+    return s

@@ -45,9 +45,14 @@ class Gas:
 
     def update_primitives(self) -> np.ndarray:
         """Recompute ``W = (rho, u, v, p, Y)`` from ``U``, ghosts included, and return it."""
-        conservative_to_primitive(self.U, self.W, self.thermo, *self._bounds)
-        fill_ghosts(self.W, self.grid, self.boundaries)
-        return self.W
+        return self.primitives(self.U, self.W)
+
+    def primitives(self, U: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """Primitives of any conservative state ``U`` into ``W`` (ghosts filled by this gas's
+        boundary conditions); returns ``W``."""
+        conservative_to_primitive(U, W, self.thermo, *self._bounds)
+        fill_ghosts(W, self.grid, self.boundaries)
+        return W
 
     def max_signal_rate(self) -> float:
         """max of ``(|u| + c)/dx + (|v| + c)/dy`` over cells (s-1); NaN if a cell is

@@ -1,0 +1,109 @@
+"""The coupled step: gas transport and the parcel exchange, composed by operator splitting.
+
+Two operators (Crowe, Sharma & Stock 1977, particle-source-in-cell):
+
+* ``G(h)``: gas transport, ``Gas.advance(h)`` (finite volumes, no source);
+* ``P(h)``: the parcels over ``h`` (``coupling.parcel_step``: interpolation, droplet ODEs,
+  deposition, motion) and, with two-way coupling, the gas change ``U += S h`` by the
+  deposited source rates ``S`` (the gas receives exactly what the parcels lose).
+
+Splittings (``SPLITTINGS``):
+
+* ``strang``: ``G(h/2) P(h) G(h/2)`` (Strang 1968). ``P`` itself is second order: each parcel
+  samples the gas at the step's midpoint, estimated as ``U + S_prev h/2`` with the source
+  rates of the previous step (``S`` changes by O(h) between steps, so the estimate is
+  O(h^2)), at the predicted midpoint of its path, where its sources are also deposited. The
+  composition is second order in time (Strang's argument needs each operator to be at least
+  second order).
+* ``lie``: ``G(h) P(h)``, with the parcels sampling the gas as it is and depositing at their
+  start positions: first order, the sequential coupling of most spray codes, kept for
+  comparison.
+
+The gas transport of ``strang`` costs two half steps (twice the gas work of ``lie``); the
+parcel work, usually dominant, is one pass per step for both.
+
+The exchange is explicit: stable and accurate while ``h`` is small against the coupled
+relaxation time ``tau_p / (1 + m_l/m_g)``; ``time.parcel_cfl`` and ``time.lifetime_fraction``
+add step limits from the spray.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spraysolver.coupling.deposition import DEPOSITIONS, bandwidth_cells, boundary_codes
+from spraysolver.coupling.interpolation import INTERPOLATIONS, grid_arguments
+from spraysolver.coupling.parcel_step import parcel_step_kernel
+from spraysolver.gas.solver import Gas
+from spraysolver.gas.thermo import NVAR
+from spraysolver.spray.spray import Spray
+
+SPLITTINGS = ("strang", "lie")
+"""Operator splittings by case-file name (module docstring)."""
+
+
+class Coupler:
+    """Advances gas and spray together by one step of a splitting (module docstring)."""
+
+    def __init__(
+        self,
+        gas: Gas,
+        gas_kinds: dict[str, str],
+        interpolation: str = "linear",
+        deposition: str = "nearest",
+        bandwidth: float = 2.0,
+        bandwidth_unit: str = "cells",
+        splitting: str = "strang",
+        two_way: bool = True,
+    ) -> None:
+        if interpolation not in INTERPOLATIONS or deposition not in DEPOSITIONS:
+            raise ValueError(f"unknown interpolation {interpolation!r}/deposition {deposition!r}")
+        if splitting not in SPLITTINGS:
+            raise ValueError(f"splitting {splitting!r}: allowed are {', '.join(SPLITTINGS)}")
+        grid = gas.grid
+        self.gas = gas
+        self.splitting = splitting
+        self.two_way = two_way
+        self._kernel = parcel_step_kernel(interpolation, deposition)
+        self._grid = grid_arguments(grid)
+        self._bc = boundary_codes(gas_kinds)
+        self._h = bandwidth_cells(bandwidth, bandwidth_unit, grid.dx, grid.dy)
+        self.source = grid.field(NVAR)
+        """Source rates of the last parcel step (kg m-3 s-1, ..., layout of ``Gas.U``)."""
+        self._U_mid = grid.field(NVAR)
+        self._W_mid = grid.field(NVAR)
+        self.lifetime = np.inf
+        """Shortest remaining droplet lifetime seen in the last parcel step (s)."""
+
+    def step(self, spray: Spray, t: float, dt: float) -> None:
+        """Advance gas and spray from ``t`` to ``t + dt`` (s)."""
+        spray.inject(t, dt)
+        if self.splitting == "strang":
+            self.gas.advance(0.5 * dt)
+            self._parcels(spray, dt, midpoint=True)
+            self.gas.advance(0.5 * dt)
+        else:
+            self.gas.advance(dt)
+            self._parcels(spray, dt, midpoint=False)
+        spray.apply_boundaries(self.gas.grid)
+        spray.remove_dead()
+
+    def _parcels(self, spray: Spray, dt: float, midpoint: bool) -> None:
+        """The operator ``P(dt)``: parcel step, then ``U += S dt`` with two-way coupling."""
+        gas, S = self.gas, self.source
+        if midpoint and self.two_way:
+            np.multiply(S, 0.5 * dt, out=self._U_mid)
+            self._U_mid += gas.U
+            W = gas.primitives(self._U_mid, self._W_mid)
+        else:
+            W = gas.update_primitives()
+        S.fill(0.0)
+        p = spray.parcels
+        self.lifetime = self._kernel(
+            W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), *self._grid, self._bc,
+            *self._h, p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status, dt, spray.fuel_params,
+            spray.carrier_params, spray.codes, spray.d2_rate, midpoint,
+        )  # fmt: skip
+        if self.two_way:
+            np.multiply(S, dt, out=self._U_mid)
+            gas.U += self._U_mid

@@ -1,0 +1,146 @@
+"""The liquid phase of a run: parcels, the injectors that feed them, the fuel and the models.
+
+``Spray`` owns plain arrays and objects and calls kernels; it knows nothing of case files
+(``spraysolver.spray_case`` builds it from one). Liquid totals use the same definitions as
+the droplet exchanges of ``spraysolver.spray.droplet`` (so gas + liquid totals are conserved
+to round-off): per droplet the mass ``m = rho_l(T) pi d^3 / 6`` and the specific total
+energy ``e = h_l(T) + (u^2 + v^2)/2`` with ``h_l = cp_v T - L(T)`` (``fuels.liquid_enthalpy``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from spraysolver.grid import Grid
+from spraysolver.jit import kernel
+from spraysolver.spray.fuels import Carrier, Fuel, liquid_density, liquid_enthalpy
+from spraysolver.spray.injection import ConeInjector
+from spraysolver.spray.parcels import ParcelBatch, Parcels, Tally, droplet_mass
+
+_PI6 = math.pi / 6.0
+
+
+@kernel
+def liquid_totals(d, T, u, v, count, fuel):
+    """``(mass kg, x momentum, y momentum kg m s-1, total energy J)`` of the parcels:
+    sums of ``count m``, ``count m u``, ``count m v`` and ``count m e`` (module docstring)."""
+    mass = mom_x = mom_y = energy = 0.0
+    for p in range(d.size):
+        t = T[p]
+        m = count[p] * liquid_density(t, fuel) * _PI6 * d[p] * d[p] * d[p]
+        mass += m
+        mom_x += m * u[p]
+        mom_y += m * v[p]
+        energy += m * (liquid_enthalpy(t, fuel) + 0.5 * (u[p] * u[p] + v[p] * v[p]))
+    return mass, mom_x, mom_y, energy
+
+
+@kernel
+def parcel_densities(T, fuel, out):
+    """``out[p] = rho_l(T[p])`` (kg m-3)."""
+    for p in range(T.size):
+        out[p] = liquid_density(T[p], fuel)
+
+
+class Spray:
+    """Parcels plus the fuel (``fuel``), film carrier (``carrier``), model codes
+    (``spray.droplet.resolve_models``), d2-law constant ``d2_rate`` (m2 s-1), parcel
+    boundary codes (``spray.parcels.boundary_codes``) and injectors."""
+
+    def __init__(
+        self,
+        fuel: Fuel,
+        carrier: Carrier,
+        codes: tuple[int, int, int],
+        d2_rate: float,
+        sides: np.ndarray,
+        injectors: list[ConeInjector],
+    ) -> None:
+        self.fuel = fuel
+        self.fuel_params = fuel.params
+        self.carrier_params = carrier.params
+        self.codes = np.array(codes, dtype=np.int64)
+        self.d2_rate = float(d2_rate)
+        self.sides = sides
+        self.injectors = injectors
+        self.parcels = Parcels()
+        self.injected = Tally()
+        """Parcels, droplets, mass and momentum released by the injectors so far."""
+
+    def add(self, batch: ParcelBatch) -> None:
+        """Append a batch of parcels (an initial cloud, or injected parcels)."""
+        self.parcels.add_batch(batch)
+
+    def inject(self, t: float, dt: float) -> int:
+        """Release the parcels every injector owes for ``[t, t + dt)``; returns how many.
+
+        They enter at the start of the step in which they are due (a timing error below one
+        step; the mass released is exact, see ``ConeInjector.parcels_for_step``)."""
+        added = 0
+        for injector in self.injectors:
+            batch = injector.parcels_for_step(t, dt)
+            n = batch.x.size
+            if n:
+                self.add(batch)
+                rho = np.empty(n)
+                parcel_densities(batch.T, self.fuel_params, rho)
+                m = batch.count * droplet_mass(batch.d, rho)
+                sums = (np.sum(batch.count), np.sum(m), m @ batch.u, m @ batch.v, m @ batch.T)
+                self.injected.values += (n, *sums)
+                added += n
+        return added
+
+    def densities(self) -> np.ndarray:
+        """Liquid density of every parcel at its temperature (kg m-3)."""
+        out = np.empty(self.parcels.n)
+        parcel_densities(self.parcels.T, self.fuel_params, out)
+        return out
+
+    def totals(self) -> tuple[float, float, float, float]:
+        """Liquid mass (kg), momentum (kg m s-1) and total energy (J) in the domain (per m2
+        of cross-section in 1D, per m of depth in 2D)."""
+        p = self.parcels
+        return liquid_totals(p.d, p.T, p.u, p.v, p.count, self.fuel_params)
+
+    def apply_boundaries(self, grid: Grid) -> None:
+        """Wrap, reflect, stick or remove parcels that left the box; tally the outflow."""
+        self.parcels.apply_boundaries(grid, self.sides, self.densities())
+
+    def remove_dead(self) -> None:
+        """Drop fully evaporated parcels (their mass is already in the gas)."""
+        self.parcels.remove_dead(self.densities())
+
+    def masses(self) -> np.ndarray:
+        """Liquid mass of every parcel (kg, per unit depth / area)."""
+        return self.parcels.masses(self.densities())
+
+    def on_mesh(self, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+        """``(liquid mass density kg m-3, parcels per cell)`` on the interior cells, shape
+        ``(ny, nx)``: each parcel counted in the cell that contains it."""
+        cells = grid.nx * grid.ny
+        cell = self.parcels.locate(grid)
+        mass = np.bincount(cell, weights=self.masses(), minlength=cells)
+        number = np.bincount(cell, minlength=cells).astype(np.float64)
+        shape = (grid.ny, grid.nx)
+        return mass.reshape(shape) / grid.cell_volume, number.reshape(shape)
+
+    def sauter_mean_diameter(self) -> float:
+        """``D32 = sum count d^3 / sum count d^2`` over the parcels (m); NaN without any."""
+        p = self.parcels
+        d2 = p.count * p.d * p.d
+        total = float(np.sum(d2))
+        return float(np.sum(d2 * p.d)) / total if total > 0.0 else math.nan
+
+    def penetration(self, origin: tuple[float, float], fraction: float = 0.95) -> float:
+        """Liquid penetration (m): the distance from ``origin`` within which ``fraction`` of
+        the liquid mass lies (0 without liquid)."""
+        p = self.parcels
+        if p.n == 0:
+            return 0.0
+        r = np.hypot(p.x - origin[0], p.y - origin[1])
+        order = np.argsort(r, kind="stable")
+        cumulative = np.cumsum(self.masses()[order])
+        k = int(np.searchsorted(cumulative, fraction * cumulative[-1]))
+        return float(r[order][min(k, p.n - 1)])
