@@ -722,7 +722,8 @@ def _walk(loc: tuple) -> tuple[list[str], FieldInfo | None, type[BaseModel] | No
     field = holder = index = None
     for part in loc:
         if isinstance(part, int):
-            if field is not None and get_origin(_unwrap(field.annotation)[0]) is list and candidates:
+            listed = field is not None and get_origin(_unwrap(field.annotation)[0]) is list
+            if listed and candidates:
                 parts[-1] += f"[{part}]"  # an array of tables: name the table
             else:
                 index = part
