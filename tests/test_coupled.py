@@ -1,0 +1,162 @@
+"""The two-way coupled step: conservation, one-way coupling, frozen mass, reruns."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import case_from_dict, interior, simulate
+
+from spraysolver.config import ConfigError
+
+DEPOSITIONS = ["nearest", "linear", "quadratic", "epanechnikov"]
+
+# Relative round-off budget of a whole run: each step adds a few ulps (1e-16) of the totals
+# to the drift (a random walk over ~100-300 steps stays far below 1e-12); the issue's
+# requirement is 1e-10.
+CONSERVED = 1e-10
+
+
+def spray_box(dim: int = 1, walls: bool = False, **spray) -> dict:
+    """A closed box (periodic or walled) of hot moving air with an evaporating, heating,
+    moving polydisperse cloud; ``spray`` overrides keys of the [spray] table."""
+    side = "wall" if walls else "periodic"
+    mesh = {"dim": dim, "nx": 24, "x": [0.0, 0.02]}
+    boundary = {"x_low": side, "x_high": side}
+    cloud = {
+        "loading": 0.2, "x": [0.004, 0.012],
+        "profile_x": {"type": "fourier", "cos": [-0.6]},
+        "size": {"type": "rosin-rammler", "x_char": 15e-6, "q": 3.0, "d_min": 4e-6,
+                 "d_max": 40e-6},
+        "u": -30.0, "T": 300.0,
+    }  # fmt: skip
+    if dim == 2:
+        mesh.update(ny=12, y=[0.0, 0.01])
+        boundary.update(y_low=side, y_high=side)
+        cloud.update(y=[0.002, 0.008], v=20.0)
+    table = {"fuel": "n-decane", "cloud": [cloud], **spray}
+    return {
+        "seed": 5,
+        "mesh": mesh,
+        "time": {"end": 4e-4, "cfl": 0.5},
+        "initial": {"type": "uniform", "rho": 0.5, "u": 20.0, "v": 10.0 if dim == 2 else 0.0,
+                    "T": 900.0},
+        "boundary": boundary,
+        "spray": table,
+        "parcels": {"rule": "fixed-total", "n_ref": 400, "sampling": "random"},
+    }  # fmt: skip
+
+
+def totals(sim) -> np.ndarray:
+    """Gas + liquid mass, momentum and total energy of a simulation."""
+    s = sim.series()
+    keys = ["total_mass", "momentum_x", "total_energy"]
+    keys += ["momentum_y"] if sim.grid.dim == 2 else []
+    return np.array([s[k] for k in keys])
+
+
+def with_coupling(raw: dict, **coupling) -> dict:
+    raw["coupling"] = coupling
+    return raw
+
+
+@pytest.mark.parametrize("deposition", DEPOSITIONS)
+@pytest.mark.parametrize("dim", [1, 2])
+def test_periodic_box_conserves_mass_momentum_energy(dim, deposition):
+    raw = with_coupling(spray_box(dim), deposition=deposition)
+    sim = simulate(case_from_dict(raw), end=0.0)
+    before = totals(sim)
+    sim.advance_to(raw["time"]["end"])
+    after = totals(sim)
+    liquid = sim.series()["liquid_mass"]
+    # the run did exchange a lot: a third or more of the liquid evaporated
+    assert liquid < 0.8 * raw["spray"]["cloud"][0]["loading"] * 0.008 * (0.006 if dim == 2 else 1)
+    assert sim.series()["vapor_mass"] > 0.0
+    # relative to each total; momenta relative to at least mass x the 20 m/s gas speed
+    scale = np.abs(before)
+    scale[1:] = np.maximum(scale[1:], before[0] * 20.0)
+    assert np.all(np.abs(after - before) <= CONSERVED * scale), (after - before) / scale
+
+
+@pytest.mark.parametrize("deposition", DEPOSITIONS)
+def test_walled_box_conserves_mass_and_energy(deposition):
+    # reflecting walls: specular reflection keeps the parcels' kinetic energy; the gas
+    # momentum is changed by the wall pressure, so only mass and energy are conserved
+    raw = with_coupling(spray_box(2, walls=True), deposition=deposition)
+    sim = simulate(case_from_dict(raw), end=0.0)
+    before = totals(sim)[[0, 2]]
+    sim.advance_to(raw["time"]["end"])
+    after = totals(sim)[[0, 2]]
+    np.testing.assert_allclose(after, before, rtol=CONSERVED, atol=0)
+
+
+def test_one_way_coupling_leaves_the_gas_untouched():
+    two = simulate(case_from_dict(spray_box(1)))
+    one = simulate(case_from_dict(with_coupling(spray_box(1), two_way=False)))
+    alone = spray_box(1)
+    del alone["spray"], alone["parcels"]
+    gas_only = simulate(case_from_dict(alone))
+    # the same gas steps (the spray limits are off), so the gas is identical to the bit
+    np.testing.assert_array_equal(interior(one), interior(gas_only))
+    assert not np.array_equal(interior(two), interior(gas_only))
+    # and the droplets still evaporate in the one-way run (they just do not act back)
+    assert one.series()["liquid_mass"] < 0.9 * simulate(
+        case_from_dict(spray_box(1)), end=0.0
+    ).series()["liquid_mass"]
+
+
+def test_no_evaporation_keeps_the_liquid_mass_exactly():
+    raw = spray_box(2, evaporation="none")
+    sim = simulate(case_from_dict(raw), end=0.0)
+    m0 = sim.spray.masses().copy()
+    T0 = sim.spray.parcels.T.copy()
+    sim.advance_to(raw["time"]["end"])
+    p = sim.spray.parcels
+    assert p.n == m0.size  # nobody vanished (closed periodic box)
+    # T changed (so rho_l(T) and d changed) but the mass of every parcel did not: each
+    # step recomputes d from the frozen mass, exact up to the cube / cube-root round trip,
+    # a few ulps (2 ulps = 4.4e-16) per step
+    assert np.max(np.abs(p.T - T0)) > 50.0
+    np.testing.assert_allclose(sim.spray.masses(), m0, rtol=4.4e-16 * sim.steps, atol=0)
+    assert sim.series()["vapor_mass"] == 0.0
+
+
+def test_same_case_and_seed_give_bit_identical_fields(tmp_path):
+    import xarray as xr
+
+    from spraysolver.simulation import Simulation
+
+    raw = with_coupling(spray_box(2), deposition="quadratic")
+    data = []
+    for k in range(2):
+        Simulation(case_from_dict(raw)).run(tmp_path / f"run{k}")
+        with xr.open_dataset(tmp_path / f"run{k}" / "fields.nc") as ds:
+            data.append(ds.load())
+    xr.testing.assert_identical(data[0], data[1])
+    other = dict(raw, seed=6)
+    Simulation(case_from_dict(other)).run(tmp_path / "other")
+    with xr.open_dataset(tmp_path / "other" / "fields.nc") as ds:
+        assert not np.array_equal(ds["Y_vapor"].values, data[0]["Y_vapor"].values)
+
+
+@pytest.mark.parametrize(
+    ("change", "key"),
+    [
+        ({"evaporation": "d2-law"}, "spray.d2_rate"),
+        ({"fuel": "custom"}, "spray.custom_fuel"),
+        ({"cloud": []}, "spray"),
+    ],
+)
+def test_inconsistent_spray_tables_are_refused(change, key):
+    raw = spray_box(1)
+    raw["spray"].update(change)
+    with pytest.raises(ConfigError) as err:
+        case_from_dict(raw)
+    assert err.value.key == key
+
+
+def test_parcel_keys_without_a_spray_are_refused():
+    raw = spray_box(1)
+    del raw["spray"]
+    with pytest.raises(ConfigError) as err:
+        case_from_dict(raw)
+    assert err.value.key == "parcels"
