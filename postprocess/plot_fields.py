@@ -112,7 +112,10 @@ def select_fields(ds: xr.Dataset, fields: Sequence[str] | None) -> list[str]:
     """The fields to draw (default depends on the dimension); unknown names raise."""
     two_d = "y" in ds.dims
     if not fields:
-        return list(DEFAULT_FIELDS_2D if two_d else DEFAULT_FIELDS_1D)
+        chosen = list(DEFAULT_FIELDS_2D if two_d else DEFAULT_FIELDS_1D)
+        if "liquid_mass_density" in ds and float(ds["liquid_mass_density"].max()) > 0.0:
+            chosen.append("liquid_mass_density")  # a run with a spray
+        return chosen
     allowed = [name for name in FIELDS if name in ds.data_vars]
     unknown = [name for name in fields if name not in allowed]
     if unknown:
@@ -206,9 +209,12 @@ def conserved_changes(ds: xr.Dataset) -> dict[str, np.ndarray]:
 
 
 def plot_diagnostics(ds: xr.Dataset, title: str) -> Figure:
-    """Conservation (log scale), gas and liquid masses, and parcel count versus time."""
-    fig = Figure(figsize=(6.5, 8.0), layout="constrained")
-    ax_cons, ax_mass, ax_parcels = fig.subplots(3, 1, sharex=True)
+    """Conservation (log scale), gas, liquid and vapour masses, parcel count and, for
+    injector runs, liquid penetration and Sauter mean diameter versus time."""
+    spray = [name for name in ("penetration", "sauter_mean_diameter") if name in ds]
+    fig = Figure(figsize=(6.5, 8.0 + 2.5 * bool(spray)), layout="constrained")
+    axes = fig.subplots(3 + bool(spray), 1, sharex=True)
+    ax_cons, ax_mass, ax_parcels = axes[:3]
     t = ds["time"].values
     scales = {"total_mass": "M(0)", "total_energy": "E(0)"}
     for name, change in conserved_changes(ds).items():
@@ -220,14 +226,24 @@ def plot_diagnostics(ds: xr.Dataset, title: str) -> Figure:
     ax_cons.set_ylabel("|X(t) - X(0)| / scale")
     ax_cons.set_title(f"relative change of conserved totals (exact zero drawn at {FLOOR:g})")
     ax_cons.legend(fontsize="small")
-    for name in ("gas_mass", "liquid_mass"):
-        ax_mass.plot(t, ds[name].values, marker=".", label=str(ds[name].attrs.get("long_name")))
+    for name in ("gas_mass", "liquid_mass", "vapor_mass"):
+        if name in ds:
+            values = ds[name].values
+            ax_mass.plot(t, values, marker=".", label=str(ds[name].attrs.get("long_name")))
     ax_mass.set_ylabel(f"mass {units_text(ds['gas_mass'])}")
     ax_mass.legend(fontsize="small")
     ax_parcels.step(t, ds["n_parcels"].values, where="post", marker=".")
     ax_parcels.set_ylabel(label(ds["n_parcels"]))
-    ax_parcels.set_xlabel(label(ds["time"]))
-    for ax in (ax_cons, ax_mass, ax_parcels):
+    if spray:
+        ax_spray = axes[3]
+        ax_spray.plot(t, ds["penetration"].values * 1e3, marker=".", color="C0")
+        ax_spray.set_ylabel("liquid penetration [mm]", color="C0")
+        if "sauter_mean_diameter" in spray:
+            twin = ax_spray.twinx()
+            twin.plot(t, ds["sauter_mean_diameter"].values * 1e6, marker=".", color="C1")
+            twin.set_ylabel("Sauter mean diameter [um]", color="C1")
+    axes[-1].set_xlabel(label(ds["time"]))
+    for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle("\n".join(textwrap.wrap(title, 60)))
     return fig
