@@ -596,8 +596,16 @@ def parcels_workload(
 
 # --- registry and entry point ---------------------------------------------------------------
 
+def coupled_workload(**sizes: int) -> Iterator[Result]:
+    """The coupled step of spray-jet-2d (``spraysolver.bench_coupled``)."""
+    from spraysolver.bench_coupled import coupled_workload as workload
+
+    return workload(**sizes)
+
+
 WORKLOADS: dict[str, Callable[[], Iterator[Result]]] = {
     "gas": gas_workload,
+    "coupled": coupled_workload,
     "parcels": parcels_workload,
     "startup": startup_workload,
 }

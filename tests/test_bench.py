@@ -135,3 +135,19 @@ def test_parcels_record_has_sizes_and_respects_the_memory_bound() -> None:
     assert (record["n_parcels"], record["nx"], record["ny"]) == (300, 16, 16)
     assert record["bytes_state_per_parcel"] <= 120  # the bound on parcel state
     assert record["ns_per_parcel_step"] == pytest.approx(1e9 / record["value"])
+
+
+def test_coupled_split_accounts_for_the_whole_step() -> None:
+    (result,) = bench.coupled_workload(nx=24, ny=16, n_parcels=2000, steps=2)
+    record = result.record
+    assert REQUIRED <= set(record)
+    assert (record["workload"], record["unit"]) == ("coupled", "parcel-steps/s")
+    split = {k: v for k, v in record.items() if k.startswith("split_")}
+    assert {"split_gas", "split_parcels", "split_boundaries", "split_other"} <= set(split)
+    # the parts are timed inside the step: their fractions add up to the whole step, and
+    # no part is negative ("other" is the remainder)
+    assert sum(split.values()) == pytest.approx(1.0)
+    assert min(split.values()) >= -1e-9
+    assert record["ratio_to_parts"] == pytest.approx(
+        record["step_s"] / (record["gas_alone_s"] + record["parcels_alone_s"])
+    )
