@@ -127,7 +127,8 @@ class Time(_Strict):
         Field(
             None,
             description="also limit the step to this fraction of the shortest remaining "
-            "droplet lifetime, extrapolated from the last step with the d2-law (1); spray only",
+            "droplet lifetime, extrapolated from the last step with the d2-law, over the "
+            "droplets that outlive an acoustic step (1); spray only",
         )
     )
 

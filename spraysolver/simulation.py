@@ -120,7 +120,9 @@ class Simulation:
         """The time step the case asks for (s) and the limit that set it: ``fixed``, or the
         acoustic ``cfl / max signal rate``, lowered by the spray limits ``parcel-cfl``
         (``parcel_cfl / max(|u|/dx + |v|/dy)`` over parcels) and ``lifetime``
-        (``lifetime_fraction`` times the shortest droplet lifetime of the last step)."""
+        (``lifetime_fraction`` times the shortest droplet lifetime of the last step, over the
+        droplets that outlive an acoustic step: a droplet about to vanish does not shrink
+        the step, so the limit never stalls the run)."""
         rate = self.gas.max_signal_rate()
         if not math.isfinite(rate):
             raise RunFailure(self._describe_bad_state())
@@ -137,6 +139,8 @@ class Simulation:
                 if fastest > 0.0 and time.parcel_cfl / fastest < dt:
                     dt, limit = time.parcel_cfl / fastest, "parcel-cfl"
             if time.lifetime_fraction is not None:
+                # droplets that vanish within an acoustic step do not limit the next one
+                self.coupler.lifetime_floor = self.case.cfl / rate
                 life = time.lifetime_fraction * self.coupler.lifetime
                 if life < dt:
                     dt, limit = life, "lifetime"

@@ -160,3 +160,58 @@ def test_parcel_keys_without_a_spray_are_refused():
     with pytest.raises(ConfigError) as err:
         case_from_dict(raw)
     assert err.value.key == "parcels"
+
+
+def test_parcel_snapshots_are_a_ragged_array_of_every_output(tmp_path):
+    import xarray as xr
+
+    from spraysolver.simulation import Simulation
+
+    raw = spray_box(2)
+    raw["output"] = {"interval": 1e-4, "parcels": True}
+    counts = []
+    sim = Simulation(case_from_dict(raw))
+    sim.run(tmp_path, on_output=lambda s: counts.append(s.spray.parcels.n))
+    with xr.open_dataset(tmp_path / "parcels.nc") as ds:
+        rows = ds["row_size"].values
+        assert list(ds["time"].values) == pytest.approx([0.0, 1e-4, 2e-4, 3e-4, 4e-4])
+        assert list(rows[1:]) == counts and rows[0] == 400  # 400 parcels at t = 0
+        assert ds["parcel_d"].size == rows.sum()
+        assert ds["parcel_d"].attrs["units"] == "m"
+        last = slice(rows[:-1].sum(), None)
+        np.testing.assert_array_equal(ds["parcel_d"].values[last], sim.spray.parcels.d)
+
+
+# values below the acoustic step (CFL 0.5 at c + |u| ~ 620 m/s) for these droplets
+@pytest.mark.parametrize(("limit", "value"), [("parcel_cfl", 0.01), ("lifetime_fraction", 0.05)])
+def test_spray_time_step_limits_hold_and_are_reported(tmp_path, limit, value):
+    import json
+
+    from spraysolver.simulation import Simulation
+
+    raw = spray_box(1)
+    raw["time"][limit] = value
+    sim = Simulation(case_from_dict(raw))
+    worst = []
+
+    def check():  # before every step: what the limit promises for the coming step
+        dt, _ = sim.stable_dt()
+        p = sim.spray.parcels
+        if limit == "parcel_cfl":
+            worst.append(np.max(np.abs(p.u)) * dt / sim.grid.dx)
+        elif sim.steps > 0:  # the lifetime is known after the first step
+            worst.append(dt / sim.coupler.lifetime)
+
+    original = sim.step
+
+    def step(dt):
+        check()
+        original(dt)
+
+    sim.step = step
+    sim.run(tmp_path)
+    assert max(worst) <= value * (1 + 1e-12)
+    name = limit.replace("_cfl", "-cfl").replace("_fraction", "")
+    limits = json.loads((tmp_path / "run.json").read_text())["dt_limits"]
+    assert limits[name] > 0  # the spray limit did set steps
+    assert sum(limits.values()) == sim.steps

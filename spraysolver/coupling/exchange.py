@@ -73,7 +73,9 @@ class Coupler:
         self._U_mid = grid.field(NVAR)
         self._W_mid = grid.field(NVAR)
         self.lifetime = np.inf
-        """Shortest remaining droplet lifetime seen in the last parcel step (s)."""
+        """Shortest remaining droplet lifetime seen in the last parcel step (s), over the
+        droplets that live at least ``lifetime_floor`` (s) longer."""
+        self.lifetime_floor = 0.0
 
     def step(self, spray: Spray, t: float, dt: float) -> None:
         """Advance gas and spray from ``t`` to ``t + dt`` (s)."""
@@ -102,7 +104,7 @@ class Coupler:
         self.lifetime = self._kernel(
             W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), *self._grid, self._bc,
             *self._h, p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status, dt, spray.fuel_params,
-            spray.carrier_params, spray.codes, spray.d2_rate, midpoint,
+            spray.carrier_params, spray.codes, spray.d2_rate, midpoint, self.lifetime_floor,
         )  # fmt: skip
         if self.two_way:
             np.multiply(S, dt, out=self._U_mid)

@@ -54,7 +54,7 @@ def parcel_step_kernel(interpolation: str, deposition: str):
         W, thermo, S, inv_volume_dt,
         x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy,
         x, y, u, v, d, T, count, status,
-        dt, fuel, carrier, codes, d2_rate, midpoint=False,
+        dt, fuel, carrier, codes, d2_rate, midpoint=False, lifetime_floor=0.0,
     ):  # fmt: skip
         """Advance every ``ALIVE`` parcel by ``dt`` (s) and add its exchanges to ``S``.
 
@@ -65,8 +65,10 @@ def parcel_step_kernel(interpolation: str, deposition: str):
         ``hx, hy`` Epanechnikov half-widths (cells). Parcel arrays are updated in place.
 
         Returns the shortest remaining droplet lifetime (s) extrapolated with the d2-law
-        from this step, ``dt d_new^2 / (d_n^2 - d_new^2)`` over the shrinking droplets that
-        survive (``inf`` if none shrinks).
+        from this step, ``dt d_new^2 / (d_n^2 - d_new^2)``, over the shrinking droplets whose
+        lifetime is at least ``lifetime_floor`` (s; ``inf`` if there are none). Droplets
+        about to vanish are left out so that a step limit built on it cannot shrink the
+        step without bound as they vanish.
         """
         two_d = inv_dy != 0.0
         x_wrap = bc[0] == PERIODIC
@@ -109,7 +111,9 @@ def parcel_step_kernel(interpolation: str, deposition: str):
             if not d_new > 0.0:
                 status[p] = DEAD
             elif d_new < d_n:
-                lifetime = min(lifetime, dt * d_new * d_new / ((d_n - d_new) * (d_n + d_new)))
+                remaining = dt * d_new * d_new / ((d_n - d_new) * (d_n + d_new))
+                if remaining >= lifetime_floor:
+                    lifetime = min(lifetime, remaining)
         return lifetime
 
     return parcel_step
