@@ -7,6 +7,7 @@ import pytest
 from conftest import case_from_dict, interior, simulate
 
 from spraysolver.config import ConfigError
+from spraysolver.simulation import Simulation
 
 DEPOSITIONS = ["nearest", "linear", "quadratic", "epanechnikov"]
 
@@ -123,8 +124,6 @@ def test_no_evaporation_keeps_the_liquid_mass_exactly():
 def test_same_case_and_seed_give_bit_identical_fields(tmp_path):
     import xarray as xr
 
-    from spraysolver.simulation import Simulation
-
     raw = with_coupling(spray_box(2), deposition="quadratic")
     data = []
     for k in range(2):
@@ -165,8 +164,6 @@ def test_parcel_keys_without_a_spray_are_refused():
 def test_parcel_snapshots_are_a_ragged_array_of_every_output(tmp_path):
     import xarray as xr
 
-    from spraysolver.simulation import Simulation
-
     raw = spray_box(2)
     raw["output"] = {"interval": 1e-4, "parcels": True}
     counts = []
@@ -186,8 +183,6 @@ def test_parcel_snapshots_are_a_ragged_array_of_every_output(tmp_path):
 @pytest.mark.parametrize(("limit", "value"), [("parcel_cfl", 0.01), ("lifetime_fraction", 0.05)])
 def test_spray_time_step_limits_hold_and_are_reported(tmp_path, limit, value):
     import json
-
-    from spraysolver.simulation import Simulation
 
     raw = spray_box(1)
     raw["time"][limit] = value
@@ -215,3 +210,34 @@ def test_spray_time_step_limits_hold_and_are_reported(tmp_path, limit, value):
     limits = json.loads((tmp_path / "run.json").read_text())["dt_limits"]
     assert limits[name] > 0  # the spray limit did set steps
     assert sum(limits.values()) == sim.steps
+
+
+def test_ballistic_injector_penetration_and_injected_mass():
+    # a point injector into still gas, no drag, heat or evaporation: parcel k flies at the
+    # injection speed from its release time, so the liquid is spread evenly between the
+    # nozzle and the tip at speed * t, and 95 % of it lies within 0.95 speed t
+    speed, rate = 40.0, 2.0
+    raw = {
+        "mesh": {"dim": 1, "nx": 50, "x": [0.0, 0.1]},
+        "time": {"end": 1e-3},
+        "initial": {"type": "uniform", "rho": 1.2, "T": 300.0},
+        "boundary": {"x_low": "wall", "x_high": "outflow"},
+        "spray": {"drag": "none", "heat": "none", "evaporation": "none",
+                  "injector": [{"type": "point", "position": [0.01], "direction": [1.0],
+                                "speed": speed, "mass_flow_rate": rate, "duration": 2e-3,
+                                "size": {"type": "monodisperse", "d": 20e-6}}]},
+        "parcels": {"rule": "fixed-total", "n_ref": 4000, "sampling": "lattice"},
+    }  # fmt: skip
+    sim = Simulation(case_from_dict(raw))
+    for t in (2.5e-4, 5e-4, 1e-3):
+        sim.advance_to(t)
+        s = sim.series()
+        parcel_mass = rate * 2e-3 / 4000
+        # released mass never lags rate * t by more than half a parcel (injection.py)
+        assert abs(s["injected_mass"] - rate * t) <= 0.5 * parcel_mass * (1 + 1e-9)
+        assert s["liquid_mass"] == pytest.approx(s["injected_mass"], rel=1e-12)
+        # a parcel enters at the start of the step it is due in: <= one step of flight
+        # (speed * dt ~ 0.2 mm at this CFL) plus one parcel spacing (speed * 0.5 us)
+        dt = sim.stable_dt()[0]
+        assert abs(s["penetration"] - 0.95 * speed * t) <= speed * (dt + 0.5e-6)
+
