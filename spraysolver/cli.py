@@ -1,7 +1,9 @@
 """Command line: ``spraysolver run | validate | bench`` (DESIGN.md section 4).
 
 Exit status: 0 success; 2 bad input (one line naming file, key and what is allowed; nothing
-written); 1 a run that failed (the reason is printed and recorded in ``run.json``).
+written); 1 a run that failed (the reason is printed and recorded in ``run.json``);
+128 + signal number for a run stopped by SIGINT (130) or SIGTERM (143) after writing a
+checkpoint (``run --resume`` continues it).
 """
 
 from __future__ import annotations
@@ -35,6 +37,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a case key by its dotted path, value parsed as TOML (repeatable)",
     )  # fmt: skip
     run.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    run.add_argument(
+        "--resume", action="store_true",
+        help="continue the run in the output directory from its last checkpoint",
+    )  # fmt: skip
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
     validate = verbs.add_parser("validate", help="check a case directory without running it")
@@ -54,9 +60,11 @@ def _run(args: argparse.Namespace) -> int:
     from spraysolver.output import OUTPUT_FILES
 
     case = load_case(args.case_dir, args.overrides)
-    from spraysolver.simulation import RunFailure, Simulation  # numba: only for valid cases
+    from spraysolver.simulation import Simulation  # numba: only for valid cases
 
     out_dir = args.out if args.out is not None else args.case_dir / "output"
+    if args.resume:
+        return _resume(args, case, out_dir)
     existing = [name for name in OUTPUT_FILES if (out_dir / name).exists()]
     if existing and not args.overwrite:
         raise ConfigError(
@@ -70,11 +78,41 @@ def _run(args: argparse.Namespace) -> int:
     for name in existing:
         path = out_dir / name
         shutil.rmtree(path) if path.is_dir() else path.unlink()
+    return _execute(args, simulation, out_dir, resume=False)
+
+
+def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
+    from spraysolver.checkpoint import CHECKPOINT_FILE
+    from spraysolver.config import ConfigError
+    from spraysolver.simulation import Simulation
+
+    if args.overwrite:
+        raise ConfigError("--resume", "", "continues a run; it cannot be used with --overwrite")
+    if not (out_dir / CHECKPOINT_FILE).is_file():
+        raise ConfigError(out_dir, "", f"has no {CHECKPOINT_FILE} to resume from")
+    return _execute(args, Simulation(case), out_dir, resume=True)
+
+
+def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) -> int:
+    from spraysolver.checkpoint import CheckpointError
+    from spraysolver.config import ConfigError
+    from spraysolver.simulation import Interrupted, RunFailure
+
     try:
-        result = simulation.run(out_dir, progress=not args.quiet, case_dir=args.case_dir)
+        result = simulation.run(
+            out_dir, progress=not args.quiet, case_dir=args.case_dir, resume=resume
+        )
+    except CheckpointError as err:
+        raise ConfigError(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
     except RunFailure as failure:
         print(f"spraysolver: run failed: {failure}", file=sys.stderr)
         return EXIT_FAILED
+    except Interrupted as stop:
+        print(
+            f"spraysolver: interrupted: {stop}; checkpoint written, continue with --resume",
+            file=sys.stderr,
+        )
+        return 128 + stop.signal
     if not args.quiet:
         print(
             f"completed t = {result.time:.6g} s in {result.steps} steps, "

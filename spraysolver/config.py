@@ -142,6 +142,11 @@ class Output(_Strict):
     parcels: bool = Field(
         False, description="also write parcel snapshots to parcels.nc at every output"
     )
+    checkpoint_every: int = Field(
+        1, ge=0, le=INT64_MAX,
+        description="write checkpoint.pkl after every this many outputs (0: only when "
+        "interrupted); spraysolver run --resume continues from it",
+    )  # fmt: skip
 
 
 # --------------------------------------------------------------------------- spray

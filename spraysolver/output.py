@@ -73,12 +73,19 @@ class FieldWriter:
         field_names: list[str],
         series_names: list[str],
         attributes: dict[str, object],
+        records: int | None = None,
     ) -> None:
+        """A new file, or with ``records`` the existing file of a resumed run: the next
+        output goes to record ``records`` (later records, if any, are written again)."""
         self.path = Path(path)
         self.dim = 1 if y is None else 2
         self.field_names = field_names
         self.series_names = series_names
         self.count = 0
+        if records is not None:
+            _check_records(self.path, records)
+            self.count = records
+            return
         spatial = ("x",) if y is None else ("y", "x")
         with netCDF4.Dataset(self.path, "w", format="NETCDF4") as ds:
             ds.setncatts(attributes)
@@ -121,11 +128,23 @@ class ParcelWriter:
     """Parcel snapshots in ``parcels.nc``: a CF contiguous ragged array (CF-1.10 section
     9.3.3) along the unlimited ``parcel`` dimension, ``row_size(time)`` parcels per output."""
 
-    def __init__(self, path: Path, dim: int, attributes: dict[str, object]) -> None:
+    def __init__(
+        self,
+        path: Path,
+        dim: int,
+        attributes: dict[str, object],
+        records: tuple[int, int] | None = None,
+    ) -> None:
+        """A new file, or with ``records = (snapshots, parcels)`` the existing file of a
+        resumed run, continued after that many snapshots and parcel rows."""
         self.path = Path(path)
         self.names = ["x", "u", "d", "T", "count"] if dim == 1 else list(PARCEL_ATTRS)
         self.count = 0
         self.written = 0
+        if records is not None:
+            _check_records(self.path, records[0])
+            self.count, self.written = records
+            return
         with netCDF4.Dataset(self.path, "w", format="NETCDF4") as ds:
             ds.setncatts({**attributes, "featureType": "point"})
             ds.createDimension("time", None)
@@ -149,6 +168,17 @@ class ParcelWriter:
             ds["time"][self.count] = time
         self.count += 1
         self.written += n
+
+
+def _check_records(path: Path, records: int) -> None:
+    """Refuse to continue a file that is missing or holds fewer than ``records`` outputs."""
+    try:
+        with netCDF4.Dataset(path, "r") as ds:
+            have = len(ds.dimensions["time"])
+    except (OSError, KeyError) as err:
+        raise OSError(f"{path}: cannot continue this file ({err})") from None
+    if have < records:
+        raise OSError(f"{path}: holds {have} outputs, the checkpoint expects {records}")
 
 
 def write_run_json(out_dir: Path, record: dict) -> None:

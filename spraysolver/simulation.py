@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 import time as wallclock
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -12,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spraysolver import __version__, spray_case
+from spraysolver import __version__, checkpoint, spray_case
 from spraysolver.config import Case, DensityWave, Riemann, State, Uniform
 from spraysolver.coupling.exchange import Coupler
 from spraysolver.gas import initial
@@ -23,12 +25,52 @@ from spraysolver.grid import Grid
 from spraysolver.output import FIELDS_FILE, PARCELS_FILE, FieldWriter, ParcelWriter, write_run_json
 from spraysolver.spray.fuels import Carrier
 
+LAST_GOOD_FILE = "last_good.nc"
+"""Gas state before the failing step, written when a run fails."""
+
 TIME_TOLERANCE = 1e-9
 """A step that would end within this fraction of dt before an output time is stretched to it."""
 
 
 class RunFailure(RuntimeError):
     """A run that could not continue; the message says why and where."""
+
+
+class Interrupted(RuntimeError):
+    """A run stopped by SIGINT or SIGTERM after a checkpoint (``signal`` is its number)."""
+
+    def __init__(self, message: str, signal: int = 0) -> None:
+        super().__init__(message)
+        self.signal = signal
+
+
+class _StopOnSignal:
+    """Within the block, SIGINT and SIGTERM only record the signal (the step loop stops
+    at the end of the current step); the previous handlers are restored on exit. Outside
+    the main thread (no signal handlers there) it records nothing."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        self._previous: dict[int, object] = {}
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.signal).name if self.signal else ""
+
+    def _record(self, signum: int, _frame) -> None:
+        self.signal = signum
+
+    def __enter__(self) -> _StopOnSignal:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._record)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 @dataclass
@@ -80,6 +122,8 @@ class Simulation:
         self.dt_limits: dict[str, int] = {}
         """How many steps each time-step limit set (``acoustic``, ``fixed``, ``parcel-cfl``,
         ``lifetime``); the last, shortened step of an output interval counts as ``output``."""
+        self._last_good: tuple[np.ndarray, float] | None = None
+        self._stop: _StopOnSignal | None = None
         self.spray = self.coupler = None
         if case.spray is not None:
             kinds = {side: bc.kind for side, bc in boundaries.items()}
@@ -126,6 +170,8 @@ class Simulation:
         rate = self.gas.max_signal_rate()
         if not math.isfinite(rate):
             raise RunFailure(self._describe_bad_state())
+        if self.spray is not None:
+            self._check_parcels()
         time = self.case.time
         if time.dt is not None:
             return time.dt, "fixed"
@@ -148,6 +194,11 @@ class Simulation:
 
     def step(self, dt: float) -> None:
         """Advance every component by ``dt`` seconds."""
+        if self._last_good is None:
+            self._last_good = (self.gas.U.copy(), self.time)
+        else:
+            np.copyto(self._last_good[0], self.gas.U)
+            self._last_good = (self._last_good[0], self.time)
         if self.coupler is not None:
             self.coupler.step(self.spray, self.time, dt)
         else:
@@ -173,6 +224,21 @@ class Simulation:
             self.dt_limits[limit] = self.dt_limits.get(limit, 0) + 1
             if on_step is not None:
                 on_step()
+            if self._stop is not None and self._stop.signal is not None:
+                raise Interrupted(
+                    f"stopped by {self._stop.name} at t = {self.time:.6g} s", self._stop.signal
+                )
+
+    def _check_parcels(self) -> None:
+        """Stop on the first parcel with a non-finite or non-physical value."""
+        k, name = self.spray.first_bad()
+        if k >= 0:
+            p = self.spray.parcels
+            at = f"x = {p.x[k]:.6g} m" + (f", y = {p.y[k]:.6g} m" if self.grid.dim == 2 else "")
+            raise RunFailure(
+                f"non-physical parcel state at step {self.steps}, t = {self.time:.6g} s: "
+                f"{name} = {getattr(p, name)[k]:.6g} in parcel {k} ({at})"
+            )
 
     def _describe_bad_state(self) -> str:
         """Name the first cell whose state is non-finite or non-physical."""
@@ -268,63 +334,76 @@ class Simulation:
         progress: bool = False,
         case_dir: Path | None = None,
         on_output: Callable[[Simulation], None] | None = None,
+        resume: bool = False,
     ) -> RunResult:
-        """Run to ``time.end``, writing ``fields.nc`` and ``run.json`` into ``out_dir``.
+        """Run to ``time.end``, writing ``fields.nc`` and ``run.json`` into ``out_dir``
+        (and ``parcels.nc`` and checkpoints when the case asks for them).
 
         ``on_output`` is called after each output is on disk (the files are closed and
-        complete then). On a failure ``run.json`` says ``failed`` with the reason, every
-        output already written stays readable, and ``RunFailure`` is raised.
+        complete then). With ``resume`` the run continues from ``out_dir``'s checkpoint
+        (``checkpoint.CheckpointError`` if there is none for this case). On a failure
+        ``run.json`` says ``failed`` with the reason, every output already written stays
+        readable, the gas state before the failing step is dumped to ``last_good.nc``, and
+        ``RunFailure`` is raised. SIGINT and SIGTERM end the current step, write a
+        checkpoint, mark ``run.json`` ``interrupted`` and raise ``Interrupted``.
         """
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        started = datetime.now(UTC).isoformat(timespec="seconds")
-        t0 = wallclock.perf_counter()
+        case_toml = self.case.to_toml()
+        done = checkpoint.Progress()
+        previous_wall = 0.0
+        if resume:
+            state, done = checkpoint.load(out_dir, case_toml)
+            previous_wall = self.restore(state)
+        t0 = wallclock.perf_counter() - previous_wall
         record = {
             "status": "running",
             "spraysolver_version": __version__,
             "case_dir": str(case_dir) if case_dir is not None else None,
-            "started": started,
+            "started": datetime.now(UTC).isoformat(timespec="seconds"),
+            "resumed_at_s": self.time if resume else None,
             "end_time_s": self.case.time.end,
             "time_step": "fixed" if self.case.time.dt is not None else f"cfl={self.case.cfl}",
         }
-        write_run_json(out_dir, {**record, "steps": 0, "time_s": 0.0, "wall_time_s": 0.0})
-        fields = self.fields()
-        writer = FieldWriter(
-            out_dir / FIELDS_FILE,
-            self.grid.x_centres,
-            self.grid.y_centres if self.grid.dim == 2 else None,
-            list(fields),
-            list(self.series()),
-            self.attributes(),
-        )
-        writer.append(self.time, fields, self.series())
-        parcel_writer = None
-        if self.spray is not None and self.case.output.parcels:
-            parcel_writer = ParcelWriter(out_dir / PARCELS_FILE, self.grid.dim, self.attributes())
-            parcel_writer.append(self.time, self.spray.parcels)
+        write_run_json(out_dir, {**record, **self._progress(t0)})
+        writers = self._writers(out_dir, done)
+        if not resume:
+            self._write_output(writers, done)
         end, interval = self.case.time.end, self.case.output_interval
-        bar = _progress_bar(end, progress)
+        every = self.case.output.checkpoint_every
+        bar = _progress_bar(end, progress, start=self.time)
         try:
-            k = 1
-            while self.time < end:
-                target = min(k * interval, end)
-                if end - target < TIME_TOLERANCE * interval:
-                    target = end
-                self.advance_to(target, on_step=lambda: bar.update(self.time - bar.n))
-                writer.append(self.time, self.fields(), self.series())
-                if parcel_writer is not None:
-                    parcel_writer.append(self.time, self.spray.parcels)
-                k += 1
-                write_run_json(out_dir, {**record, **self._progress(t0)})
-                if on_output is not None:
-                    on_output(self)
+            with _StopOnSignal() as stop:
+                self._stop = stop
+                while self.time < end:
+                    target = min(done.next_output * interval, end)
+                    if end - target < TIME_TOLERANCE * interval:
+                        target = end
+                    self.advance_to(target, on_step=lambda: bar.update(self.time - bar.n))
+                    self._write_output(writers, done)
+                    done.next_output += 1
+                    if every and (done.next_output - 1) % every == 0:
+                        self.save_checkpoint(out_dir, done, t0)
+                    write_run_json(out_dir, {**record, **self._progress(t0)})
+                    if on_output is not None:
+                        on_output(self)
+        except Interrupted as stop:
+            self.save_checkpoint(out_dir, done, t0)
+            write_run_json(
+                out_dir,
+                {**record, **self._progress(t0), "status": "interrupted", "reason": str(stop)},
+            )
+            raise
         except (RunFailure, OSError) as failure:
             reason = str(failure) if isinstance(failure, RunFailure) else f"output error: {failure}"
+            if isinstance(failure, RunFailure):
+                reason += self._dump_last_good(out_dir)
             write_run_json(
                 out_dir, {**record, **self._progress(t0), "status": "failed", "reason": reason}
             )
             raise RunFailure(reason) from failure
         finally:
+            self._stop = None
             bar.close()
         wall = wallclock.perf_counter() - t0
         cells = self.grid.nx * self.grid.ny
@@ -338,7 +417,88 @@ class Simulation:
                 "cell_updates_per_s": cells * self.steps / wall if wall > 0 else None,
             },
         )
-        return RunResult(steps=self.steps, time=self.time, wall_time=wall, outputs=writer.count)
+        return RunResult(
+            steps=self.steps, time=self.time, wall_time=wall, outputs=done.field_records
+        )
+
+    # ------------------------------------------------------------------ files
+
+    def _writers(self, out_dir: Path, done: checkpoint.Progress) -> tuple:
+        """The fields writer (and parcel writer, or None), new or continuing ``done``."""
+        g = self.grid
+        fields = FieldWriter(
+            out_dir / FIELDS_FILE, g.x_centres, g.y_centres if g.dim == 2 else None,
+            list(self.fields()), list(self.series()), self.attributes(),
+            records=done.field_records if done.field_records else None,
+        )  # fmt: skip
+        parcels = None
+        if self.spray is not None and self.case.output.parcels:
+            parcels = ParcelWriter(
+                out_dir / PARCELS_FILE, g.dim, self.attributes(),
+                records=(done.parcel_records, done.parcel_rows) if done.field_records else None,
+            )  # fmt: skip
+        return fields, parcels
+
+    def _write_output(self, writers: tuple, done: checkpoint.Progress) -> None:
+        fields, parcels = writers
+        fields.append(self.time, self.fields(), self.series())
+        done.field_records = fields.count
+        if parcels is not None:
+            parcels.append(self.time, self.spray.parcels)
+            done.parcel_records, done.parcel_rows = parcels.count, parcels.written
+
+    def state(self) -> dict[str, object]:
+        """Everything the run needs to continue exactly (see ``spraysolver.checkpoint``)."""
+        out: dict[str, object] = {
+            "U": self.gas.U, "time": self.time, "steps": self.steps,
+            "dt_limits": self.dt_limits, "spray": self.spray,
+        }  # fmt: skip
+        if self.coupler is not None:
+            out["source"] = self.coupler.source
+            out["lifetime"] = self.coupler.lifetime
+        return out
+
+    def restore(self, state: dict) -> float:
+        """Continue from a ``state()``; returns the wall time the run had used (s)."""
+        np.copyto(self.gas.U, state["U"])
+        self.time, self.steps = state["time"], state["steps"]
+        self.dt_limits = dict(state["dt_limits"])
+        if self.coupler is not None:
+            self.spray = state["spray"]
+            np.copyto(self.coupler.source, state["source"])
+            self.coupler.lifetime = state["lifetime"]
+        return float(state.get("wall_time_s", 0.0))
+
+    def save_checkpoint(self, out_dir: Path, done: checkpoint.Progress, t0: float) -> None:
+        """Write the checkpoint of the current state and output progress."""
+        state = {**self.state(), "wall_time_s": wallclock.perf_counter() - t0}
+        checkpoint.save(out_dir, self.case.to_toml(), state, done)
+
+    def _dump_last_good(self, out_dir: Path) -> str:
+        """Write the gas state before the failing step to ``last_good.nc``; the text added
+        to the failure reason."""
+        if self._last_good is None:
+            return ""
+        bad_U = self.gas.U.copy()
+        good_U, good_time = self._last_good
+        np.copyto(self.gas.U, good_U)
+        try:
+            g = self.grid
+            fields = self.fields() if self.spray is None else {
+                k: v for k, v in self.fields().items() if k not in ("liquid_mass_density",
+                                                                     "parcels_per_cell")
+            }  # fmt: skip
+            dump = FieldWriter(
+                out_dir / LAST_GOOD_FILE, g.x_centres, g.y_centres if g.dim == 2 else None,
+                list(fields), [], {**self.attributes(), "comment": "gas state before the "
+                                  "failing step (parcels: see the last checkpoint)"},
+            )  # fmt: skip
+            dump.append(good_time, fields, {})
+        except OSError:
+            return ""
+        finally:
+            np.copyto(self.gas.U, bad_U)
+        return f"; gas state before that step in {LAST_GOOD_FILE}"
 
     def _progress(self, t0: float) -> dict[str, object]:
         out: dict[str, object] = {
@@ -362,7 +522,7 @@ class _NoBar:
         pass
 
 
-def _progress_bar(total: float, enabled: bool):
+def _progress_bar(total: float, enabled: bool, start: float = 0.0):
     """A tqdm bar over simulated seconds on an interactive terminal, else a no-op."""
     if not enabled or not sys.stderr.isatty():
         return _NoBar()
@@ -370,6 +530,7 @@ def _progress_bar(total: float, enabled: bool):
 
     return tqdm(
         total=total,
+        initial=start,
         desc="simulated",
         bar_format="{desc} {percentage:3.0f}%|{bar}| t = {n:.4g} of {total:.4g} s "
         "[{elapsed} elapsed, {remaining} left]",

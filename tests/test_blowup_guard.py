@@ -37,3 +37,45 @@ def test_non_finite_state_is_caught():
     sim.gas.interior(sim.gas.U)[2, 0, 0] = np.nan
     with pytest.raises(RunFailure, match=r"cell \(i=0, j=0\)"):
         sim.stable_dt()
+
+
+def small_spray() -> Simulation:
+    """evaporating-cloud-1d on 16 cells with 64 parcels."""
+    overrides = ("mesh.nx=16", "parcels.n_ref=64", "parcels.nx_ref=16")
+    return Simulation(shipped_case("evaporating-cloud-1d", *overrides))
+
+
+def test_non_finite_parcel_is_named_with_index_and_position():
+    sim = small_spray()
+    sim.spray.parcels.T[17] = np.nan
+    with pytest.raises(RunFailure) as err:
+        sim.stable_dt()
+    x = sim.spray.parcels.x[17]
+    assert f"T = nan in parcel 17 (x = {x:.6g} m)" in str(err.value)
+
+
+def test_a_failed_run_dumps_the_last_good_state(tmp_path):
+    import json
+
+    import xarray as xr
+
+    sim = small_spray()
+    original = sim.step
+
+    def step(dt):  # the 30th step produces a negative pressure in cell 3
+        original(dt)
+        if sim.steps == 30:
+            sim.gas.interior(sim.gas.U)[3, 0, 3] = -1.0
+
+    sim.step = step
+    with pytest.raises(RunFailure, match="last_good.nc"):
+        sim.run(tmp_path)
+    record = json.loads((tmp_path / "run.json").read_text())
+    assert record["status"] == "failed" and "p = -" in record["reason"]
+    with xr.open_dataset(tmp_path / "last_good.nc") as ds:
+        # the state at the start of step 30, the step that went bad (run.json's time is
+        # its end)
+        assert 0.0 < ds["time"].values[0] < record["time_s"]
+        assert np.all(ds["p"].values > 0.0) and np.all(np.isfinite(ds["rho"].values))
+    with xr.open_dataset(tmp_path / "fields.nc") as ds:
+        assert ds.sizes["time"] >= 1  # what was written stays readable

@@ -17,7 +17,13 @@ from spraysolver.grid import Grid
 from spraysolver.jit import kernel
 from spraysolver.spray.fuels import Carrier, Fuel, liquid_density, liquid_enthalpy
 from spraysolver.spray.injection import ConeInjector
-from spraysolver.spray.parcels import ParcelBatch, Parcels, Tally, droplet_mass
+from spraysolver.spray.parcels import (
+    FLOAT_FIELDS,
+    ParcelBatch,
+    Parcels,
+    Tally,
+    droplet_mass,
+)
 
 _PI6 = math.pi / 6.0
 
@@ -35,6 +41,25 @@ def liquid_totals(d, T, u, v, count, fuel):
         mom_y += m * v[p]
         energy += m * (liquid_enthalpy(t, fuel) + 0.5 * (u[p] * u[p] + v[p] * v[p]))
     return mass, mom_x, mom_y, energy
+
+
+@kernel
+def first_bad_parcel(x, y, u, v, d, T, count):
+    """Index of the first parcel with a non-finite value, ``d < 0``, ``T <= 0`` or
+    ``count < 0``, and the number (0..6) of that field in ``x, y, u, v, d, T, count``;
+    ``(-1, -1)`` if every parcel is sound."""
+    for p in range(x.size):
+        values = (x[p], y[p], u[p], v[p], d[p], T[p], count[p])
+        for k in range(7):
+            if not math.isfinite(values[k]):
+                return p, k
+        if not d[p] >= 0.0:
+            return p, 4
+        if not T[p] > 0.0:
+            return p, 5
+        if not count[p] >= 0.0:
+            return p, 6
+    return -1, -1
 
 
 @kernel
@@ -91,6 +116,13 @@ class Spray:
                 self.injected.values += (n, *sums)
                 added += n
         return added
+
+    def first_bad(self) -> tuple[int, str]:
+        """``(index, field name)`` of the first non-finite or non-physical parcel, or
+        ``(-1, "")`` (see ``first_bad_parcel``)."""
+        p = self.parcels
+        k, field = first_bad_parcel(p.x, p.y, p.u, p.v, p.d, p.T, p.count)
+        return int(k), FLOAT_FIELDS[field] if k >= 0 else ""
 
     def densities(self) -> np.ndarray:
         """Liquid density of every parcel at its temperature (kg m-3)."""
