@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-CHECKPOINT_FILE = "checkpoint.pkl"
+from spraysolver.output import CHECKPOINT_FILE
+
 FORMAT = 1
 """Version of the checkpoint layout; a different version is refused."""
 
@@ -49,11 +50,15 @@ def save(out_dir: Path, case_toml: str, state: dict[str, Any], progress: Progres
     path = Path(out_dir) / CHECKPOINT_FILE
     tmp = path.with_suffix(".pkl.tmp")
     payload = {"format": FORMAT, "case_toml": case_toml, "state": state, "progress": progress}
-    with open(tmp, "wb") as handle:
-        pickle.dump(payload, handle, protocol=pickle.HIGHEST_PROTOCOL)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as handle:
+            pickle.dump(payload, handle, protocol=pickle.HIGHEST_PROTOCOL)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)  # the previous checkpoint stays as it was
+        raise
     return path
 
 

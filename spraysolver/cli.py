@@ -9,6 +9,7 @@ checkpoint (``run --resume`` continues it).
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -72,13 +73,70 @@ def _run(args: argparse.Namespace) -> int:
             "",
             f"already holds a run ({', '.join(existing)}); use --overwrite to replace it",
         )
+    _check_writable(out_dir)
+    simulation = Simulation(case)
+    backup = _set_aside(out_dir, existing)
+    try:
+        code = _execute(args, simulation, out_dir, resume=False)
+    except BaseException:
+        _restore_if_nothing_written(out_dir, backup)
+        raise
+    if code == EXIT_FAILED:
+        _restore_if_nothing_written(out_dir, backup)
+    if backup is not None and backup.exists():
+        shutil.rmtree(backup)
+    return code
+
+
+def _check_writable(out_dir: Path) -> None:
+    """Refuse (exit 2, nothing written) an output directory that cannot be created or
+    written: create it if needed and write and remove a probe file."""
+    from spraysolver.config import ConfigError
+
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(out_dir, "", "exists and is not a directory")
-    simulation = Simulation(case)
-    for name in existing:
-        path = out_dir / name
-        shutil.rmtree(path) if path.is_dir() else path.unlink()
-    return _execute(args, simulation, out_dir, resume=False)
+    created = not out_dir.exists()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".spraysolver-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        if created and out_dir.is_dir() and not any(out_dir.iterdir()):
+            out_dir.rmdir()
+        reason = err.strerror or str(err)
+        raise ConfigError(out_dir, "", f"cannot write the output here ({reason})") from None
+
+
+def _set_aside(out_dir: Path, names: list[str]) -> Path | None:
+    """``--overwrite``: move the previous run's files into a hidden directory (renames are
+    atomic), so that the new run starts clean and the old one can come back if the new one
+    writes nothing."""
+    if not names:
+        return None
+    backup = out_dir / ".replaced-run"
+    if backup.exists():
+        shutil.rmtree(backup)
+    backup.mkdir()
+    for name in names:
+        os.replace(out_dir / name, backup / name)
+    return backup
+
+
+def _restore_if_nothing_written(out_dir: Path, backup: Path | None) -> None:
+    """Put the previous run back when the new one failed before its first complete
+    output (its partial files are removed)."""
+    from spraysolver.output import FIELDS_FILE, OUTPUT_FILES, output_records
+
+    if backup is None or not backup.exists() or output_records(out_dir / FIELDS_FILE) > 0:
+        return
+    for name in OUTPUT_FILES:
+        (out_dir / name).unlink(missing_ok=True)
+    for path in backup.iterdir():
+        os.replace(path, out_dir / path.name)
+    backup.rmdir()
+
+
 
 
 def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:

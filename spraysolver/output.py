@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import netCDF4
@@ -18,7 +19,11 @@ import numpy as np
 FIELDS_FILE = "fields.nc"
 RUN_FILE = "run.json"
 PARCELS_FILE = "parcels.nc"
-OUTPUT_FILES = (FIELDS_FILE, RUN_FILE, PARCELS_FILE)
+CHECKPOINT_FILE = "checkpoint.pkl"
+LAST_GOOD_FILE = "last_good.nc"
+"""Gas state before the failing step, written when a run fails."""
+OUTPUT_FILES = (FIELDS_FILE, RUN_FILE, PARCELS_FILE, CHECKPOINT_FILE, LAST_GOOD_FILE)
+"""Every file a run may write into its output directory."""
 
 # name: (units, long_name); "{L}" is replaced by the per-depth unit of a domain total
 FIELD_ATTRS = {
@@ -57,6 +62,47 @@ PARCEL_ATTRS = {
 }
 
 
+@contextmanager
+def _netcdf_errors(path: Path):
+    """Report the netCDF library's errors (a full disk shows up as "NetCDF: HDF error")
+    as ``OSError`` naming the file, like any other failed write."""
+    try:
+        yield
+    except RuntimeError as err:
+        raise OSError(f"cannot write {path} ({err}; is the disk full?)") from None
+
+
+SPACE_MARGIN = 1.5
+"""Free space an output needs, as a multiple of its data size, plus ``SPACE_SLACK`` bytes
+for HDF5 metadata."""
+SPACE_SLACK = 256 * 1024
+
+
+def ensure_space(path: Path, data_bytes: int) -> None:
+    """Raise ``OSError`` before writing ``data_bytes`` more to ``path`` if the disk (or the
+    process's file-size limit, ``ulimit -f``) leaves less than the margin.
+
+    An HDF5 file whose append fails half way is unreadable as a whole (its superblock then
+    promises more bytes than the file has), so a full disk must be caught before the write:
+    this check makes the run fail with the file still complete. Another process can still
+    fill the disk between the check and the write.
+    """
+    import resource
+
+    need = SPACE_MARGIN * data_bytes + SPACE_SLACK
+    stat = os.statvfs(path.parent)
+    free = stat.f_bavail * stat.f_frsize
+    limit, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    size = path.stat().st_size if path.exists() else 0
+    if limit != resource.RLIM_INFINITY:
+        free = min(free, limit - size)
+    if free < need:
+        raise OSError(
+            f"not enough space to write the next output to {path}: {free / 2**20:.3g} MiB "
+            f"left, {need / 2**20:.3g} MiB needed; the file holds every output until now"
+        )
+
+
 def per_depth_unit(dim: int) -> str:
     """Domain totals are per m2 of cross-section in 1D and per m of depth in 2D."""
     return "m-2" if dim == 1 else "m-1"
@@ -87,7 +133,7 @@ class FieldWriter:
             self.count = records
             return
         spatial = ("x",) if y is None else ("y", "x")
-        with netCDF4.Dataset(self.path, "w", format="NETCDF4") as ds:
+        with _netcdf_errors(self.path), netCDF4.Dataset(self.path, "w", format="NETCDF4") as ds:
             ds.setncatts(attributes)
             ds.createDimension("time", None)
             ds.createDimension("x", len(x))
@@ -113,7 +159,8 @@ class FieldWriter:
 
     def append(self, time: float, fields: dict[str, np.ndarray], series: dict[str, float]) -> None:
         """Write one output record and close the file again."""
-        with netCDF4.Dataset(self.path, "a") as ds:
+        ensure_space(self.path, 8 * (sum(fields[n].size for n in self.field_names) + 64))
+        with _netcdf_errors(self.path), netCDF4.Dataset(self.path, "a") as ds:
             n = self.count
             ds["time"][n] = time
             for name in self.field_names:
@@ -145,7 +192,7 @@ class ParcelWriter:
             _check_records(self.path, records[0])
             self.count, self.written = records
             return
-        with netCDF4.Dataset(self.path, "w", format="NETCDF4") as ds:
+        with _netcdf_errors(self.path), netCDF4.Dataset(self.path, "w", format="NETCDF4") as ds:
             ds.setncatts({**attributes, "featureType": "point"})
             ds.createDimension("time", None)
             ds.createDimension("parcel", None)
@@ -161,13 +208,23 @@ class ParcelWriter:
     def append(self, time: float, parcels) -> None:
         """Write the parcels of one output and close the file again."""
         n, start = parcels.n, self.written
-        with netCDF4.Dataset(self.path, "a") as ds:
+        ensure_space(self.path, 8 * (len(self.names) * n + 2))
+        with _netcdf_errors(self.path), netCDF4.Dataset(self.path, "a") as ds:
             for name in self.names:
                 ds[f"parcel_{name}"][start : start + n] = getattr(parcels, name)
             ds["row_size"][self.count] = n
             ds["time"][self.count] = time
         self.count += 1
         self.written += n
+
+
+def output_records(path: Path) -> int:
+    """Complete output records in a ``fields.nc`` (0 if it is missing or unreadable)."""
+    try:
+        with netCDF4.Dataset(path, "r") as ds:
+            return len(ds.dimensions["time"])
+    except (OSError, KeyError, RuntimeError):
+        return 0
 
 
 def _check_records(path: Path, records: int) -> None:

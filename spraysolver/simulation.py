@@ -22,11 +22,15 @@ from spraysolver.gas.boundaries import BoundaryCondition
 from spraysolver.gas.solver import Gas
 from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y, Mixture
 from spraysolver.grid import Grid
-from spraysolver.output import FIELDS_FILE, PARCELS_FILE, FieldWriter, ParcelWriter, write_run_json
+from spraysolver.output import (
+    FIELDS_FILE,
+    LAST_GOOD_FILE,
+    PARCELS_FILE,
+    FieldWriter,
+    ParcelWriter,
+    write_run_json,
+)
 from spraysolver.spray.fuels import Carrier
-
-LAST_GOOD_FILE = "last_good.nc"
-"""Gas state before the failing step, written when a run fails."""
 
 TIME_TOLERANCE = 1e-9
 """A step that would end within this fraction of dt before an output time is stretched to it."""
@@ -366,13 +370,13 @@ class Simulation:
             "time_step": "fixed" if self.case.time.dt is not None else f"cfl={self.case.cfl}",
         }
         write_run_json(out_dir, {**record, **self._progress(t0)})
-        writers = self._writers(out_dir, done)
-        if not resume:
-            self._write_output(writers, done)
         end, interval = self.case.time.end, self.case.output_interval
         every = self.case.output.checkpoint_every
         bar = _progress_bar(end, progress, start=self.time)
         try:
+            writers = self._writers(out_dir, done)
+            if not resume:
+                self._write_output(writers, done)
             with _StopOnSignal() as stop:
                 self._stop = stop
                 while self.time < end:
