@@ -1168,7 +1168,16 @@ def _check_spray(case: Case) -> None:
                         spray_case.build_profile(getattr(source, axis))
                     except ValueError as err:
                         raise ConfigError("", f"spray.cloud[{n}].{axis}", str(err)) from None
-    parcels = spray_case.scaling_rule(case.parcels).n_int(case.mesh.nx, dim)
+    rule = spray_case.scaling_rule(case.parcels)
+    try:
+        parcels = rule.n_int(case.mesh.nx, dim)
+    except (ValueError, OverflowError):
+        raise ConfigError(
+            "", "parcels.n_ref",
+            f"N(nx) = n_ref (nx / nx_ref)^(d + b) must be a finite number of parcels (got "
+            f"n_ref = {rule.n_ref:g}, nx = {case.mesh.nx}, nx_ref = {rule.nx_ref}, "
+            f"b = {rule.exponent_b(dim):g})",
+        ) from None  # fmt: skip
     parcels *= len(spray.cloud) + len(spray.injector)
     need = parcels * ParcelStore.BYTES_PER_PARCEL * 2
     have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")

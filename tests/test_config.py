@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import datetime
 import math
+import os
 import tomllib
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from spraysolver.config import (
     parse_override,
     validate_case,
 )
+from spraysolver.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "cases").glob(f"*/{CASE_FILE}"))
@@ -281,10 +283,20 @@ NAMES = [
     "reconstruction", "carrier", "vapor", "molar_mass", "cp", "type", "axis", "position",
     "left", "right", "rho", "u", "v", "p", "T", "Y_vapor", "amplitude", "wavenumber",
     "x_low", "x_high", "y_low", "y_high", "parcels",
+    "spray", "cloud", "injector", "fuel", "custom_fuel", "drag", "heat", "evaporation",
+    "d2_rate", "walls", "loading", "profile_x", "profile_y", "size", "d", "x_char", "q",
+    "d_min", "d_max", "d_mmd", "sigma", "cos", "sin", "values", "rule", "exponent", "order",
+    "n_ref", "nx_ref", "sampling", "coupling", "deposition", "interpolation", "bandwidth",
+    "bandwidth_unit", "splitting", "two_way", "direction", "half_angle", "speed",
+    "mass_flow_rate", "start", "duration", "checkpoint_every", "parcel_cfl",
+    "lifetime_fraction", "latent_heat", "density", "cp_liquid", "antoine",
 ]  # fmt: skip
 WORDS = [
     "uniform", "riemann", "density-wave", "periodic", "wall", "outflow", "inflow", "hllc",
     "rusanov", "mc", "minmod", "first-order", "ssp-rk3", "x", "y", "", " ", "\u2028", "\udcff",
+    "custom", "water", "n-decane", "spalding", "d2-law", "stokes", "none", "power",
+    "target-order", "fixed-total", "lattice", "sobol", "cone", "point", "monodisperse",
+    "rosin-rammler", "log-normal", "fourier", "tabulated", "epanechnikov", "lie", "m",
 ]  # fmt: skip
 
 scalars = st.one_of(
@@ -334,7 +346,7 @@ mutation = st.tuples(
 
 
 @settings(
-    max_examples=200,
+    max_examples=int(os.environ.get("SPRAYSOLVER_FUZZ_EXAMPLES", "200")),
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
@@ -366,6 +378,9 @@ def test_mutated_cases_validate_or_raise_config_error(base, mutations):
         assert text.isprintable(), text
     else:
         _round_trip(case)
+        if case.mesh.nx * (case.mesh.ny or 1) <= 10**6 and case.spray is not None:
+            # an accepted spray case also builds: fuel, sizes, profiles, clouds, injectors
+            Simulation(case)
 
 
 # --------------------------------------------------------------------------- docs

@@ -153,6 +153,22 @@ def test_inconsistent_spray_tables_are_refused(change, key):
     assert err.value.key == key
 
 
+@pytest.mark.parametrize(
+    "parcels",
+    [
+        {"n_ref": 1e308, "nx_ref": 1},  # N overflows to inf
+        {"rule": "power", "exponent": 1e6, "nx_ref": 2},  # (nx/nx_ref)^(d+b) overflows
+        {"n_ref": 1e13},  # finite, but would not fit in memory
+    ],
+)
+def test_parcel_numbers_that_cannot_exist_are_refused(parcels):
+    raw = spray_box(1)
+    raw["parcels"] = {**raw["parcels"], "rule": "fixed-per-cell", **parcels}
+    with pytest.raises(ConfigError) as err:
+        case_from_dict(raw)
+    assert err.value.key == "parcels.n_ref"
+
+
 def test_parcel_keys_without_a_spray_are_refused():
     raw = spray_box(1)
     del raw["spray"]
