@@ -32,7 +32,7 @@ def tiny_gas(monkeypatch):
 
 
 def test_registry_lists_gas_and_startup() -> None:
-    assert {"gas", "parcels", "startup"} <= set(bench.WORKLOADS)
+    assert {"gas", "parcels", "coupled", "startup"} <= set(bench.WORKLOADS)
     assert all(callable(function) for function in bench.WORKLOADS.values())
 
 
@@ -42,7 +42,7 @@ def test_unknown_workload_is_bad_input(argv, capsys) -> None:
     out, err = capsys.readouterr()
     assert out == "", "nothing runs when a name is unknown"
     assert len(err.strip().splitlines()) == 1
-    assert "'nope'" in err and "available: gas, parcels, startup" in err
+    assert "'nope'" in err and "available: gas, coupled, parcels, startup" in err
 
 
 def test_gas_json_line(tiny_gas, capsys) -> None:
