@@ -66,22 +66,24 @@ from spraysolver.spray.fuels import (
     ANT_A,
     ANT_B,
     ANT_C,
+    C_CBRT_DIFF_VOLUME,
+    C_CBRT_PR,
     C_CP,
-    C_DIFF_VOLUME,
     C_MU_REF,
     C_PR,
     C_SUTH,
     C_T_MU,
     C_W,
+    CBRT_DIFF_VOLUME,
+    CLAUSIUS_A,
     CP_L0,
     CP_V,
-    DIFF_VOLUME,
     L_REF,
+    LN_RHO_B,
     P_ATM,
     PSAT_ANTOINE,
     PSAT_MODEL,
     RHO_A,
-    RHO_B,
     RHO_C,
     RHO_D,
     T_BOIL,
@@ -96,7 +98,6 @@ KINK_MARGIN = 0.5
 """K below the boiling kink where the Newton target stops (``droplet._KINK_MARGIN``)."""
 _PI6 = math.pi / 6.0
 _LN10 = math.log(10.0)
-_THIRD = 1.0 / 3.0
 CHUNK = 16384
 """Parcels per block: the ~60 temporaries of a block stay in the CPU caches instead of
 streaming through memory (about 1.6x faster than whole arrays of 1e6 parcels)."""
@@ -105,10 +106,14 @@ streaming through memory (about 1.6x faster than whole arrays of 1e6 parcels).""
 # --- fuel and film properties (``spraysolver.spray.fuels``), elementwise ------------------
 
 
-def liquid_density(T, fuel):
-    """rho_l(T), DIPPR-105 ``A / B^(1 + (1 - T/C)^D)``."""
-    tau = np.maximum(1.0 - T / fuel[RHO_C], 0.0)
-    return fuel[RHO_A] / fuel[RHO_B] ** (1.0 + tau ** fuel[RHO_D])
+def density_exponent(T, fuel):
+    """``e = (1 - T/C)^D`` of DIPPR-105, ``rho_l = A B^-(1 + e)``."""
+    return np.maximum(1.0 - T / fuel[RHO_C], 0.0) ** fuel[RHO_D]
+
+
+def density_from_exponent(e, fuel):
+    """rho_l from ``e``: ``A exp(-(1 + e) ln B)``."""
+    return fuel[RHO_A] * np.exp(-(1.0 + e) * fuel[LN_RHO_B])
 
 
 def liquid_heat_capacity(T, fuel):
@@ -123,17 +128,11 @@ def latent_heat(T, fuel):
     return fuel[L_REF] * ratio ** fuel[WATSON_N]
 
 
-def _clausius_constant(fuel) -> float:
-    """``L(T_boil) W_v / R`` of the Clausius-Clapeyron ``p_sat``."""
-    ratio = max(fuel[T_CRIT] - fuel[T_BOIL], 0.0) / (fuel[T_CRIT] - fuel[T_L_REF])
-    return fuel[L_REF] * ratio ** fuel[WATSON_N] * fuel[W_V] / R_UNIVERSAL
-
-
 def saturation_pressure(T, fuel):
     """p_sat(T): Antoine or Clausius-Clapeyron about T_boil."""
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
         return 10.0 ** (fuel[ANT_A] - fuel[ANT_B] / (T + fuel[ANT_C]))
-    return P_ATM * np.exp(_clausius_constant(fuel) * (1.0 / fuel[T_BOIL] - 1.0 / T))
+    return P_ATM * np.exp(fuel[CLAUSIUS_A] * (1.0 / fuel[T_BOIL] - 1.0 / T))
 
 
 def saturation_slope(T, fuel):
@@ -141,15 +140,14 @@ def saturation_slope(T, fuel):
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
         s = T + fuel[ANT_C]
         return _LN10 * fuel[ANT_B] / (s * s)
-    ratio = max(fuel[T_CRIT] - fuel[T_BOIL], 0.0) / (fuel[T_CRIT] - fuel[T_L_REF])
-    return fuel[L_REF] * ratio ** fuel[WATSON_N] * fuel[W_V] / (R_UNIVERSAL * T * T)
+    return fuel[CLAUSIUS_A] / (T * T)
 
 
 def capped_temperature(p, fuel):
     """Temperature where ``p_sat = X_MAX p`` (the boiling point at ``p``)."""
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
         return fuel[ANT_B] / (fuel[ANT_A] - np.log10(X_MAX * p)) - fuel[ANT_C]
-    return 1.0 / (1.0 / fuel[T_BOIL] - np.log(X_MAX * p / P_ATM) / _clausius_constant(fuel))
+    return 1.0 / (1.0 / fuel[T_BOIL] - np.log(X_MAX * p / P_ATM) / fuel[CLAUSIUS_A])
 
 
 def carrier_viscosity(T, carrier):
@@ -162,7 +160,7 @@ def carrier_viscosity(T, carrier):
 def binary_diffusivity(T, p, fuel, carrier):
     """Fuller, Schettler & Giddings (1966)."""
     M_vc = 2.0e3 / (1.0 / fuel[W_V] + 1.0 / carrier[C_W])
-    s = fuel[DIFF_VOLUME] ** _THIRD + carrier[C_DIFF_VOLUME] ** _THIRD
+    s = fuel[CBRT_DIFF_VOLUME] + carrier[C_CBRT_DIFF_VOLUME]
     return 1.43e-2 * T**1.75 / (p * math.sqrt(M_vc) * s * s)
 
 
@@ -190,13 +188,13 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier):
     rho_f = p / (R_UNIVERSAL * ((1.0 - Y_f) / Wc + Y_f / Wv) * T_f)
     D = binary_diffusivity(T_f, p, fuel, carrier)
     Sc = mu / (rho_f * D)
-    Sh = 2.0 + 0.6 * sqrt_re * Sc**_THIRD
+    Sh = 2.0 + 0.6 * sqrt_re * np.cbrt(Sc)
     B_M = (Ys - Y_g) / (1.0 - Ys)
     evaporating = B_M > 0.0
     rho_D_Sh = rho_f * D * Sh
     M = np.where(evaporating, rho_D_Sh * np.log1p(np.maximum(B_M, 0.0)), 0.0)
     dM = np.where(evaporating, rho_D_Sh * dYs / (1.0 - Ys), 0.0)
-    Nu0 = 2.0 + 0.6 * sqrt_re * carrier[C_PR] ** _THIRD
+    Nu0 = 2.0 + 0.6 * sqrt_re * carrier[C_CBRT_PR]
     b, db = blowing_factor(fuel[CP_V] * M / (k * Nu0))
     A = k * Nu0 * b
     dA = db * fuel[CP_V] * dM
@@ -241,7 +239,8 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier):
     Returns ``(u, v, d, T, m_evap, px, py, energy)``: the new state and the evaporated mass,
     momentum and total energy given to the gas per droplet.
     """
-    rho_n = liquid_density(T, fuel)
+    e_n = density_exponent(T, fuel)
+    rho_n = density_from_exponent(e_n, fuel)
     m_n = rho_n * _PI6 * d * d * d
     L_n = latent_heat(T, fuel)
     T_stop = capped_temperature(p, fuel) - KINK_MARGIN
@@ -254,9 +253,9 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier):
     u_h = u + (u_g - u) * c
     v_h = v + (v_g - v) * c
     T_h = T + (T_eq - T) * -np.expm1(-lam_T * h)
-    rho_h = liquid_density(T_h, fuel)
+    q_h = np.exp((density_exponent(T_h, fuel) - e_n) * fuel[LN_RHO_B] / 3.0)
+    rho_h = rho_n / (q_h * q_h * q_h)
     L_h = latent_heat(T_h, fuel)
-    q_h = (rho_n / rho_h) ** _THIRD
     zeta_h = np.maximum(1.0 - h * S, 0.0)
     sqrt_zeta = np.sqrt(zeta_h)
     d_h = d * sqrt_zeta * q_h
@@ -273,8 +272,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier):
     T_new = T + (T_eq - T) * c
     one_minus_phi = np.where(x > 1e-3, 1.0 - c / x, x * (0.5 - x / 6.0))
     loss = dt * S + dS * (T + (T_eq - T) * one_minus_phi - T_h) * dt
-    rho_new = liquid_density(T_new, fuel)
-    q_new = (rho_n / rho_new) ** _THIRD
+    q_new = np.exp((density_exponent(T_new, fuel) - e_n) * fuel[LN_RHO_B] / 3.0)
     r = np.minimum(1.0 - np.maximum(loss, 0.0), 1.0)
     remains = r > 1e-14
     sqrt_r = np.sqrt(np.maximum(r, 0.0))

@@ -108,15 +108,19 @@ import numpy as np
 from spraysolver.gas.thermo import R_UNIVERSAL
 from spraysolver.jit import kernel
 from spraysolver.spray.fuels import (
+    C_CBRT_PR,
     C_CP,
     C_PR,
     C_W,
     CP_V,
+    LN_RHO_B,
     T_CRIT,
     W_V,
     WATSON_N,
     binary_diffusivity,
     carrier_viscosity,
+    density_exponent,
+    density_from_exponent,
     latent_heat,
     liquid_density,
     liquid_heat_capacity,
@@ -210,7 +214,7 @@ def surface_mass_fraction(T: float, p: float, fuel: np.ndarray, carrier: np.ndar
     return a / den, fuel[W_V] * carrier[C_W] * dX / (den * den)
 
 
-@kernel
+@kernel(inline="always")
 def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, evap, K_d2):
     """``(A, M, mu_f, dA/dT, dM/dT)``: heat transfer per unit diameter ``A`` (W m-1 K-1, heat
     flow into the droplet ``pi d A (T_g - T)``), evaporation rate per unit diameter ``M``
@@ -242,7 +246,7 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
         rho_f = p / (R_UNIVERSAL * ((1.0 - Y_f) / Wc + Y_f / Wv) * T_f)
         D = binary_diffusivity(T_f, p, fuel, carrier)
         Sc = mu / (rho_f * D)
-        Sh = 2.0 + 0.6 * sqrt_re * Sc ** (1.0 / 3.0)
+        Sh = 2.0 + 0.6 * sqrt_re * np.cbrt(Sc)
         B_M = (Ys - Y_g) / (1.0 - Ys)
         if B_M > 0.0:
             ln1p_B = math.log1p(B_M)
@@ -253,7 +257,7 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
     A = 0.0
     dA = 0.0
     if heat == 1:
-        Nu0 = 2.0 + 0.6 * sqrt_re * carrier[C_PR] ** (1.0 / 3.0)
+        Nu0 = 2.0 + 0.6 * sqrt_re * carrier[C_CBRT_PR]
         if evap >= 2:
             cpv_M = fuel[CP_V] * M
             Nu = Nu0
@@ -324,7 +328,9 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     A droplet that fully evaporates returns ``d = 0``.
     """
     heat = codes[1]
-    rho_n = liquid_density(T, fuel)
+    # rho_l = A exp(-(1 + e) ln B) (fuels.density_exponent): a density ratio is one exp
+    e_n = density_exponent(T, fuel)
+    rho_n = density_from_exponent(e_n, fuel)
     m_n = rho_n * _PI6 * d * d * d
     L_n = latent_heat(T, fuel)
     T_stop = np.inf
@@ -347,9 +353,9 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     q_h = 1.0
     if heat != 0:
         T_h = T + (T_eq - T) * -math.expm1(-lam_T * h)
-        rho_h = liquid_density(T_h, fuel)
+        q_h = math.exp((density_exponent(T_h, fuel) - e_n) * fuel[LN_RHO_B] / 3.0)
+        rho_h = rho_n / (q_h * q_h * q_h)  # q_h = (rho_n / rho_h)^(1/3)
         L_h = latent_heat(T_h, fuel)
-        q_h = (rho_n / rho_h) ** (1.0 / 3.0)
     zeta_h = max(1.0 - h * S, 0.0)
     sqrt_zeta = math.sqrt(zeta_h)
     lam_u, S, dS, T_eq, lam_T = droplet_rates(
@@ -367,7 +373,6 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     # large the transient from T_n to T_eq gets its share of the evaporation)
     loss = dt * S
     T_new = T
-    rho_new = rho_n
     q_new = 1.0
     if heat != 0:
         x = lam_T * dt
@@ -377,8 +382,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
         if x > 1e-3:
             one_minus_phi = 1.0 - c / x
         loss += dS * (T + (T_eq - T) * one_minus_phi - T_h) * dt
-        rho_new = liquid_density(T_new, fuel)
-        q_new = (rho_n / rho_new) ** (1.0 / 3.0)
+        q_new = math.exp((density_exponent(T_new, fuel) - e_n) * fuel[LN_RHO_B] / 3.0)
     r = min(1.0 - max(loss, 0.0), 1.0)
     m_new = 0.0
     d_new = 0.0

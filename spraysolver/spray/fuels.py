@@ -56,14 +56,17 @@ RHO_A, RHO_B, RHO_C, RHO_D = 6, 7, 8, 9
 CP_L0 = 10  # five polynomial coefficients, slots 10..14
 ANT_A, ANT_B, ANT_C, PSAT_MODEL = 15, 16, 17, 18
 CP_V, DIFF_VOLUME = 19, 20
-N_FUEL_PARAMS = 21
+# derived constants, computed once in Python (``Fuel.params``) instead of once per parcel
+LN_RHO_B, CBRT_DIFF_VOLUME, CLAUSIUS_A = 21, 22, 23  # ln B, V_v^(1/3), L(T_boil) W_v / R
+N_FUEL_PARAMS = 24
 
 PSAT_ANTOINE, PSAT_CLAUSIUS = 0, 1
 """Codes in ``params[PSAT_MODEL]``."""
 
 # slots of Carrier.params
 C_W, C_CP, C_MU_REF, C_T_MU, C_SUTH, C_PR, C_DIFF_VOLUME = 0, 1, 2, 3, 4, 5, 6
-N_CARRIER_PARAMS = 7
+C_CBRT_PR, C_CBRT_DIFF_VOLUME = 7, 8  # derived: Pr^(1/3), V_c^(1/3)
+N_CARRIER_PARAMS = 9
 
 
 def _numbers(value, name: str, length: int | None = None) -> tuple[float, ...]:
@@ -134,8 +137,9 @@ class Fuel:
             raise ValueError(f"fuel '{self.name}': 'T_range' must be increasing")
         check = np.array([max(lo, 1.0), min(hi, self.T_crit - 1e-9)])
         params = self.params
+        A, B, C, D = self.density
         for T in check:
-            rho = liquid_density.py_func(T, params)  # plain Python: no compilation at import
+            rho = A / B ** (1.0 + max(1.0 - T / C, 0.0) ** D)  # plain Python: no compilation
             if not (rho > 0 and liquid_heat_capacity.py_func(T, params) > 0):
                 raise ValueError(
                     f"fuel '{self.name}': density and cp_liquid must be positive over T_range"
@@ -143,7 +147,9 @@ class Fuel:
 
     @property
     def params(self) -> np.ndarray:
-        """The float64 array the kernels take (slots named by the module constants)."""
+        """The float64 array the kernels take (slots named by the module constants; the
+        derived slots from ``LN_RHO_B`` on hold constants the kernels would otherwise
+        recompute for every parcel)."""
         p = np.zeros(N_FUEL_PARAMS)
         p[W_V] = self.molar_mass
         p[T_BOIL] = self.T_boil
@@ -160,6 +166,9 @@ class Fuel:
             p[PSAT_MODEL] = PSAT_ANTOINE
         p[CP_V] = self.cp_vapour
         p[DIFF_VOLUME] = self.diffusion_volume
+        p[LN_RHO_B] = math.log(self.density[1])
+        p[CBRT_DIFF_VOLUME] = self.diffusion_volume ** (1.0 / 3.0)
+        p[CLAUSIUS_A] = latent_heat.py_func(self.T_boil, p) * self.molar_mass / R_UNIVERSAL
         return p
 
     @classmethod
@@ -248,6 +257,8 @@ class Carrier:
                 self.sutherland,
                 self.prandtl,
                 self.diffusion_volume,
+                self.prandtl ** (1.0 / 3.0),
+                self.diffusion_volume ** (1.0 / 3.0),
             ]
         )
 
@@ -268,17 +279,31 @@ _LN10 = math.log(10.0)
 
 @kernel(inline="always")
 def liquid_density(T: float, fuel: np.ndarray) -> float:
-    """rho_l(T) (kg m-3), DIPPR-105 ``A / B^(1 + (1 - T/C)^D)``."""
-    tau = max(1.0 - T / fuel[RHO_C], 0.0)
-    # B^y as exp(y ln B): ln B is loop-invariant in the parcel kernels and gets hoisted
-    return fuel[RHO_A] * math.exp(-(1.0 + tau ** fuel[RHO_D]) * math.log(fuel[RHO_B]))
+    """rho_l(T) (kg m-3), DIPPR-105 ``A / B^(1 + (1 - T/C)^D)``, as
+    ``A exp(-(1 + e) ln B)`` with ``e = density_exponent(T)``."""
+    return density_from_exponent(density_exponent(T, fuel), fuel)
+
+
+@kernel(inline="always")
+def density_exponent(T: float, fuel: np.ndarray) -> float:
+    """``e = (1 - T/C)^D`` of DIPPR-105 (``1 - T/C`` clipped at 0): ``rho_l = A B^-(1 + e)``,
+    so that a density ratio ``rho_l(T1)/rho_l(T2) = exp((e2 - e1) ln B)`` needs no power."""
+    return max(1.0 - T / fuel[RHO_C], 0.0) ** fuel[RHO_D]
+
+
+@kernel(inline="always")
+def density_from_exponent(e: float, fuel: np.ndarray) -> float:
+    """rho_l (kg m-3) from ``e = density_exponent(T)``: ``A exp(-(1 + e) ln B)``."""
+    return fuel[RHO_A] * math.exp(-(1.0 + e) * fuel[LN_RHO_B])
 
 
 @kernel(inline="always")
 def liquid_heat_capacity(T: float, fuel: np.ndarray) -> float:
     """cp_l(T) (J kg-1 K-1), quartic polynomial in T."""
-    c = fuel[CP_L0 : CP_L0 + 5]
-    return c[0] + T * (c[1] + T * (c[2] + T * (c[3] + T * c[4])))
+    # scalar reads, not a slice: a view of ``fuel`` would cost two atomic reference-count
+    # updates per call in a numba loop
+    c = CP_L0
+    return fuel[c] + T * (fuel[c + 1] + T * (fuel[c + 2] + T * (fuel[c + 3] + T * fuel[c + 4])))
 
 
 @kernel(inline="always")
@@ -293,9 +318,7 @@ def saturation_pressure(T: float, fuel: np.ndarray) -> float:
     """p_sat(T) (Pa): Antoine ``10^(A - B/(T + C))`` or Clausius-Clapeyron about T_boil."""
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
         return math.exp(_LN10 * (fuel[ANT_A] - fuel[ANT_B] / (T + fuel[ANT_C])))
-    Tb = fuel[T_BOIL]
-    a = latent_heat(Tb, fuel) * fuel[W_V] / R_UNIVERSAL
-    return P_ATM * math.exp(a * (1.0 / Tb - 1.0 / T))
+    return P_ATM * math.exp(fuel[CLAUSIUS_A] * (1.0 / fuel[T_BOIL] - 1.0 / T))
 
 
 @kernel(inline="always")
@@ -305,7 +328,7 @@ def saturation_slope(T: float, fuel: np.ndarray) -> float:
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
         s = T + fuel[ANT_C]
         return _LN10 * fuel[ANT_B] / (s * s)
-    return latent_heat(fuel[T_BOIL], fuel) * fuel[W_V] / (R_UNIVERSAL * T * T)
+    return fuel[CLAUSIUS_A] / (T * T)
 
 
 @kernel(inline="always")
@@ -314,9 +337,7 @@ def saturation_temperature(p_sat: float, fuel: np.ndarray) -> float:
     ``p_sat`` (Pa), e.g. the boiling point at pressure ``p_sat``."""
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
         return fuel[ANT_B] / (fuel[ANT_A] - math.log10(p_sat)) - fuel[ANT_C]
-    Tb = fuel[T_BOIL]
-    a = latent_heat(Tb, fuel) * fuel[W_V] / R_UNIVERSAL
-    return 1.0 / (1.0 / Tb - math.log(p_sat / P_ATM) / a)
+    return 1.0 / (1.0 / fuel[T_BOIL] - math.log(p_sat / P_ATM) / fuel[CLAUSIUS_A])
 
 
 @kernel(inline="always")
@@ -330,7 +351,7 @@ def liquid_enthalpy(T: float, fuel: np.ndarray) -> float:
 def binary_diffusivity(T: float, p: float, fuel: np.ndarray, carrier: np.ndarray) -> float:
     """D_vc(T, p) (m2 s-1), Fuller, Schettler & Giddings (1966), T in K, p in Pa."""
     M_vc = 2.0e3 / (1.0 / fuel[W_V] + 1.0 / carrier[C_W])  # g mol-1 from kg mol-1
-    s = fuel[DIFF_VOLUME] ** (1.0 / 3.0) + carrier[C_DIFF_VOLUME] ** (1.0 / 3.0)
+    s = fuel[CBRT_DIFF_VOLUME] + carrier[C_CBRT_DIFF_VOLUME]  # V_v^(1/3) + V_c^(1/3)
     T_175 = T * math.sqrt(T * math.sqrt(T))  # T^1.75 without a pow call
     return 1.43e-2 * T_175 / (p * math.sqrt(M_vc) * s * s)
 
