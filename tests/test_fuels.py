@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from spraysolver.gas.thermo import R_UNIVERSAL
 from spraysolver.spray import fuels as fl
 from spraysolver.spray.fuels import AIR, FUELS, Fuel
 
@@ -114,3 +115,64 @@ def test_custom_fuel_from_dict_round_trip_and_validation():
             Fuel.from_dict(bad)
     with pytest.raises(ValueError, match="unknown fuel"):
         fl.get_fuel("kerosene")
+
+
+CUSTOM = dict(
+    name="my-fuel", molar_mass=0.1, T_boil=400.0, T_crit=600.0, latent_heat=3e5,
+    density=(60.0, 0.26, 600.0, 0.28), cp_liquid=2000.0, cp_vapour=1800.0,
+    diffusion_volume=150.0,
+)  # fmt: skip
+"""A DIPPR-105 fuel without Antoine coefficients (Clausius-Clapeyron)."""
+
+
+@pytest.mark.parametrize("fuel", [*FUELS.values(), Fuel.from_dict(CUSTOM)], ids=lambda f: f.name)
+def test_derived_slots_are_their_definitions(fuel):
+    """The constants the kernels read instead of recomputing them per parcel. Python's
+    ``**``, ``math.log`` and the kernels' ``pow`` are the same correctly rounded-or-nearly
+    libm calls, so 1e-15 (a few ulp) is all the room given."""
+    p = fuel.params
+    assert p.shape == (fl.N_FUEL_PARAMS,)
+    assert p[fl.LN_RHO_B] == pytest.approx(math.log(fuel.density[1]), rel=1e-15)
+    assert p[fl.CBRT_DIFF_VOLUME] ** 3 == pytest.approx(fuel.diffusion_volume, rel=1e-15)
+    L_b = fl.latent_heat(fuel.T_boil, p)
+    assert p[fl.CLAUSIUS_A] == pytest.approx(L_b * fuel.molar_mass / R_UNIVERSAL, rel=1e-15)
+    c = AIR.params
+    assert c.shape == (fl.N_CARRIER_PARAMS,)
+    assert c[fl.C_CBRT_PR] ** 3 == pytest.approx(AIR.prandtl, rel=1e-15)
+    assert c[fl.C_CBRT_DIFF_VOLUME] ** 3 == pytest.approx(AIR.diffusion_volume, rel=1e-15)
+
+
+@pytest.mark.parametrize("name", sorted(FUELS))
+def test_density_through_its_exponent_is_dippr_105(name):
+    """``A exp(-(1 + e) ln B)`` against ``A / B^(1 + (1 - T/C)^D)`` written out, and the
+    density ratio by one exp. The exponent ``(1 + e) ln B`` is ~2 in magnitude, so the
+    exp-of-a-product form may differ from pow by a few ulp: 1e-14 relative."""
+    fuel = FUELS[name]
+    p = fuel.params
+    A, B, C, D = fuel.density
+    for T1, T2 in ((280.0, 300.0), (300.0, 300.5), (350.0, fuel.T_crit + 5.0)):
+        rho1 = fl.liquid_density(T1, p)
+        assert rho1 == pytest.approx(A / B ** (1.0 + max(1.0 - T1 / C, 0.0) ** D), rel=1e-14)
+        e1, e2 = fl.density_exponent(T1, p), fl.density_exponent(T2, p)
+        assert fl.density_from_exponent(e1, p) == rho1
+        ratio = math.exp((e2 - e1) * p[fl.LN_RHO_B])
+        assert ratio == pytest.approx(rho1 / fl.liquid_density(T2, p), rel=1e-14)
+
+
+@pytest.mark.parametrize(
+    "fuel", [FUELS["n-heptane"], Fuel.from_dict(CUSTOM)], ids=["antoine", "clausius"]
+)
+def test_saturation_temperature_inverts_saturation_pressure(fuel):
+    """Both p_sat models: T -> p_sat -> T round trip (exact inverse formulas, 1e-12 leaves
+    room for the ~1e-16 relative rounding times the ~10 condition number), and the slope
+    d ln p_sat / dT against a centred difference (truncation ~1e-7 relative at h = 1e-3 K)."""
+    p = fuel.params
+    for T in (300.0, 350.0, 420.0):
+        assert fl.saturation_temperature(fl.saturation_pressure(T, p), p) == pytest.approx(
+            T, rel=1e-12
+        )
+        h = 1e-3
+        slope = (
+            math.log(fl.saturation_pressure(T + h, p)) - math.log(fl.saturation_pressure(T - h, p))
+        ) / (2 * h)
+        assert fl.saturation_slope(T, p) == pytest.approx(slope, rel=1e-6)
