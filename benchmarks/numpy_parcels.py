@@ -188,7 +188,7 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier):
     rho_f = p / (R_UNIVERSAL * ((1.0 - Y_f) / Wc + Y_f / Wv) * T_f)
     D = binary_diffusivity(T_f, p, fuel, carrier)
     Sc = mu / (rho_f * D)
-    Sh = 2.0 + 0.6 * sqrt_re * np.cbrt(Sc)
+    Sh = 2.0 + 0.6 * sqrt_re * Sc ** (1.0 / 3.0)
     B_M = (Ys - Y_g) / (1.0 - Ys)
     evaporating = B_M > 0.0
     rho_D_Sh = rho_f * D * Sh

@@ -265,3 +265,19 @@ def test_exchanges_conserve_mass_momentum_energy(models):
         for row, before, after in zip((1, 2, 3), P0, (m1 * u, m1 * v, m1 * e1), strict=True):
             mag = np.abs(before) + count * m0 * 1e3
             assert np.all(np.abs(ex[row] + count * after - before) <= 1e-12 * mag)
+
+
+def test_params_tuples_hold_every_slot_and_wrong_arrays_are_refused():
+    """``droplet_step`` reads the params through ``as_tuples``, which lists the slots by
+    hand: it must keep up with ``N_FUEL_PARAMS``/``N_CARRIER_PARAMS``, and arrays of another
+    length (which it would read out of bounds) are refused."""
+    from spraysolver.spray.droplet import as_tuples
+
+    fp, codes = FUELS["n-heptane"].params, np.array(resolve_models(*MODELS_AS))
+    fuel_t, carrier_t, codes_t = as_tuples.py_func(fp, CARRIER, codes)
+    assert np.array_equal(fuel_t, fp) and np.array_equal(carrier_t, CARRIER)
+    assert codes_t == tuple(codes)
+    g = gas()
+    one = (np.array([x]) for x in (1.0, 0.0, 30e-6, 300.0, 1.0))
+    with pytest.raises(ValueError, match="Fuel.params"):
+        advance_droplets(*one, *g, 1e-5, fp[:-1], CARRIER, codes, 0.0, np.zeros((5, 1)))

@@ -114,6 +114,8 @@ from spraysolver.spray.fuels import (
     C_W,
     CP_V,
     LN_RHO_B,
+    N_CARRIER_PARAMS,
+    N_FUEL_PARAMS,
     T_CRIT,
     W_V,
     WATSON_N,
@@ -246,7 +248,7 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
         rho_f = p / (R_UNIVERSAL * ((1.0 - Y_f) / Wc + Y_f / Wv) * T_f)
         D = binary_diffusivity(T_f, p, fuel, carrier)
         Sc = mu / (rho_f * D)
-        Sh = 2.0 + 0.6 * sqrt_re * np.cbrt(Sc)
+        Sh = 2.0 + 0.6 * sqrt_re * Sc ** (1.0 / 3.0)  # pow: glibc's cbrt is twice as slow
         B_M = (Ys - Y_g) / (1.0 - Ys)
         if B_M > 0.0:
             ln1p_B = math.log1p(B_M)
@@ -320,6 +322,29 @@ def droplet_rates(
 
 
 @kernel(inline="always")
+def as_tuples(fuel, carrier, codes):
+    """``(fuel, carrier, codes)`` arrays as tuples of numbers, for what ``droplet_step`` calls.
+
+    numba updates the reference count of an array (atomic instructions, which also stall the
+    out-of-order pipeline) wherever it passes one to a function, inlined or not, and cannot
+    prove most of these updates redundant: with the arrays they were about a fifth of the
+    fused parcel step's profile. A tuple of numbers has no reference count, and the
+    ``spray.fuels`` kernels index either. The elements are read with literal indices (so
+    that they are plain loads; ``numba.np.unsafe.ndarray.to_fixed_tuple`` copies through the
+    stack and was slower); a new params slot needs one more element here.
+    """
+    if len(fuel) != N_FUEL_PARAMS or len(carrier) != N_CARRIER_PARAMS or len(codes) != 3:
+        raise ValueError("expected Fuel.params, Carrier.params and 3 model codes")
+    f, c = fuel, carrier
+    return (
+        (f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10], f[11], f[12],
+         f[13], f[14], f[15], f[16], f[17], f[18], f[19], f[20], f[21], f[22], f[23]),
+        (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]),
+        (codes[0], codes[1], codes[2]),
+    )  # fmt: skip
+
+
+@kernel(inline="always")
 def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, codes, K_d2):
     """Advance one droplet by ``dt`` (s), exponential midpoint (see the module docstring).
 
@@ -327,6 +352,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     mass (kg), momentum (kg m s-1), total energy (J) and convective heat (J) given to the gas.
     A droplet that fully evaporates returns ``d = 0``.
     """
+    fuel, carrier, codes = as_tuples(fuel, carrier, codes)
     heat = codes[1]
     # rho_l = A exp(-(1 + e) ln B) (fuels.density_exponent): a density ratio is one exp
     e_n = density_exponent(T, fuel)
