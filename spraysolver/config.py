@@ -710,14 +710,16 @@ def allowed(field: FieldInfo) -> str:
     return _allowed_type(field.annotation, list(field.metadata))
 
 
-def _walk(loc: tuple) -> tuple[list[str], FieldInfo | None, type[BaseModel] | None, int | None]:
-    """Follow a pydantic error location through the schema.
+def _walk(
+    loc: tuple, root: type[BaseModel] | None = None
+) -> tuple[list[str], FieldInfo | None, type[BaseModel] | None, int | None]:
+    """Follow a pydantic error location through the schema of ``root`` (default ``Case``).
 
     Returns the dotted-key parts as the user writes them (union tags and list indices
     dropped), the field reached (None if unknown), the model holding it, and the list
     index if the location ends inside an array.
     """
-    candidates: tuple[type[BaseModel], ...] = (Case,)
+    candidates: tuple[type[BaseModel], ...] = (root or Case,)
     parts: list[str] = []
     field = holder = index = None
     for part in loc:
@@ -740,9 +742,10 @@ def _walk(loc: tuple) -> tuple[list[str], FieldInfo | None, type[BaseModel] | No
     return parts, field, holder, index
 
 
-def _describe(error: dict) -> tuple[str, str]:
-    """Turn one pydantic error into ``(dotted key, what is allowed)``."""
-    parts, field, holder, index = _walk(error["loc"])
+def _describe(error: dict, root: type[BaseModel] | None = None) -> tuple[str, str]:
+    """Turn one pydantic error of a ``root`` model (default ``Case``) into
+    ``(dotted key, what is allowed)``."""
+    parts, field, holder, index = _walk(error["loc"], root)
     key = ".".join(p if re.fullmatch(r"[A-Za-z0-9_-]+\[\d+\]", p) else _key_text(p) for p in parts)
     kind = error["type"]
     got = error.get("input")
@@ -889,16 +892,27 @@ def _key_at(lines: list[str], number: int) -> str:
     return key
 
 
-def validate_case(raw: dict, source: str | os.PathLike, overridden: set[str] = frozenset()) -> Case:
-    """Validate a raw case table (as read from TOML) into a ``Case``."""
+def validate_model(
+    raw: dict,
+    source: str | os.PathLike,
+    root: type[BaseModel],
+    overridden: set[str] = frozenset(),
+) -> BaseModel:
+    """Validate a raw table (as read from TOML) into a ``root`` model; the first refusal is
+    one ``ConfigError`` naming ``source``, the dotted key and what is allowed."""
     try:
-        case = Case.model_validate(raw)
+        return root.model_validate(raw)
     except ValidationError as err:
         errors = err.errors()
         # a misspelt key also makes the right one "missing": report the spelling first
         unknown = [e for e in errors if e["type"] == "extra_forbidden"]
-        key, message = _describe((unknown or errors)[0])
+        key, message = _describe((unknown or errors)[0], root)
         raise _error(source, key, message, overridden) from None
+
+
+def validate_case(raw: dict, source: str | os.PathLike, overridden: set[str] = frozenset()) -> Case:
+    """Validate a raw case table (as read from TOML) into a ``Case``."""
+    case = validate_model(raw, source, Case, overridden)
     try:
         _check_consistency(case)
     except ConfigError as err:
