@@ -1,4 +1,4 @@
-"""Command line: ``spraysolver run | validate | bench`` (DESIGN.md section 4).
+"""Command line: ``spraysolver run | validate | campaign | bench`` (DESIGN.md section 4).
 
 Exit status: 0 success; 2 bad input (one line naming file, key and what is allowed; nothing
 written); 1 a run that failed (the reason is printed and recorded in ``run.json``).
@@ -43,10 +43,113 @@ def build_parser() -> argparse.ArgumentParser:
         "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE"
     )
 
+    _campaign_parsers(verbs)
+
     bench = verbs.add_parser("bench", help="measure throughput of the numerical kernels")
     bench.add_argument("workloads", nargs="*", metavar="WORKLOAD", help="default: all")
     bench.add_argument("--json", action="store_true", help="one JSON object per line")
     return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1 (got {text!r})")
+    return value
+
+
+def _campaign_parsers(verbs: argparse._SubParsersAction) -> None:
+    """``campaign run | report | plan``."""
+    campaign = verbs.add_parser("campaign", help="refinement campaigns (many runs of a case)")
+    sub = campaign.add_subparsers(dest="campaign_verb", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="run (or resume) a campaign and write DIR/campaign.nc")
+    run.add_argument("campaign_file", type=Path, metavar="CAMPAIGN.toml")
+    run.add_argument(
+        "--out", type=Path, help="output directory DIR (default: next to the file, output/)"
+    )
+    run.add_argument(
+        "--workers", type=_positive_int, metavar="N",
+        help="runs at a time (default: the CPUs this process may use)",
+    )  # fmt: skip
+    run.add_argument("--scheduler", metavar="ADDRESS", help="run on this dask.distributed cluster")
+    run.add_argument(
+        "--local-cluster", action="store_true", help="run on a dask LocalCluster of N workers"
+    )
+    report = sub.add_parser("report", help="error table, observed orders and plots of DIR")
+    report.add_argument("dir", type=Path, metavar="DIR")
+    report.add_argument(
+        "--deterministic-order", type=float, default=2.0, metavar="Q",
+        help="order q of the deterministic error in the fit E^2 = A dx^2q + B dx^(1+b)",
+    )  # fmt: skip
+    report.add_argument(
+        "--bootstrap", type=_positive_int, default=2000, metavar="B",
+        help="bootstrap resamples of the seeds for the order's confidence interval",
+    )  # fmt: skip
+    plan = sub.add_parser("plan", help="parcels and cost per level for a target order")
+    plan.add_argument("dir", type=Path, metavar="DIR", help="a campaign output directory")
+    plan.add_argument("--order", type=float, required=True, metavar="P", help="target order p")
+    plan.add_argument(
+        "--target-error", type=float, metavar="E",
+        help="statistical error wanted at --at-nx (default: the one measured there)",
+    )  # fmt: skip
+    plan.add_argument("--at-nx", type=_positive_int, metavar="NX", help="default: finest level")
+    plan.add_argument(
+        "--levels", type=_positive_int, nargs="+", metavar="NX", help="default: the campaign's"
+    )
+    plan.add_argument("--metric", help="metric whose spread is measured (default: the first)")
+    plan.add_argument("--rule", help="rule whose spread is measured (default: the first)")
+    plan.add_argument("--seeds", type=_positive_int, help="seeds per level (default: measured)")
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    if args.campaign_verb == "run":
+        return _campaign_run(args)
+    if args.campaign_verb == "report":
+        from spraysolver.campaign.report import report
+
+        return report(args.dir, args.deterministic_order, args.bootstrap)
+    from spraysolver.campaign.plan import plan
+
+    return plan(args)
+
+
+def _campaign_run(args: argparse.Namespace) -> int:
+    import time
+
+    from spraysolver.campaign.runner import CAMPAIGN_NC, Progress, default_workers, run_campaign
+    from spraysolver.campaign.schema import load_campaign
+    from spraysolver.config import ConfigError
+
+    campaign, case_dir = load_campaign(args.campaign_file)
+    path = args.campaign_file
+    path = path / "campaign.toml" if path.is_dir() else path
+    out = args.out if args.out is not None else path.parent / "output"
+    if out.exists() and not out.is_dir():
+        raise ConfigError(out, "", "exists and is not a directory")
+    workers = args.workers or default_workers()
+    t0 = time.perf_counter()
+    progress = Progress()
+    try:
+        results = run_campaign(
+            campaign, case_dir, out, path.read_text(encoding="utf-8"), workers,
+            args.scheduler, args.local_cluster, progress,
+        )  # fmt: skip
+    finally:
+        progress.close()
+    counts = {k: sum(r.status == k for r in results) for k in ("completed", "skipped", "failed")}
+    print(
+        f"campaign: {len(results)} runs ({counts['completed']} run, {counts['skipped']} done "
+        f"before, {counts['failed']} failed) in {time.perf_counter() - t0:.1f} s; "
+        f"{out / CAMPAIGN_NC}"
+    )
+    if counts["failed"]:
+        print(f"spraysolver: {counts['failed']} run(s) failed; see campaign.nc failed_runs "
+              "and each run.json", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
+    return EXIT_OK
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -103,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     from spraysolver.config import ConfigError
 
     args = build_parser().parse_args(argv)
-    handlers = {"run": _run, "validate": _validate, "bench": _bench}
+    handlers = {"run": _run, "validate": _validate, "bench": _bench, "campaign": _campaign}
     try:
         return handlers[args.verb](args)
     except ConfigError as err:

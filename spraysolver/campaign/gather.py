@@ -1,0 +1,232 @@
+"""``DIR/campaign.nc``: the metrics of every run on dimensions ``(rule, nx, seed)``.
+
+For each ``[[metric]]`` named ``M`` the file holds
+
+- ``M(rule, nx, seed)``: the norm of ``run - reference`` (``metrics.norm``), the reference
+  being the mean over the reference seeds, restricted to the run's mesh by exact cell
+  averaging (field metrics) or taken on the common output times (series metrics);
+- ``M_bias(rule, nx)``: the norm of ``mean over seeds(run) - reference`` (deterministic
+  part, plus the residual noise of a finite ensemble);
+- ``M_cell_std(rule, nx)``: the norm of the per-cell (per-time) standard deviation over
+  the seeds, ``ddof = 1`` (statistical part);
+- ``M_functional(rule, nx, seed)``: the volume (time) average of the field (series), a
+  scalar for Richardson extrapolation; ``M_reference_functional`` is the reference's.
+
+and, per run, ``completed``, ``steps`` and ``n_parcels_end``; per rule and level the rule's
+``exponent_b`` and ``n_parcels_target``. A missing value (failed run, failed reference) is
+NaN; ``failed_runs`` (global attribute, JSON) says which and why. Nothing in the file
+depends on wall-clock time or on the executor, so two executions give identical data.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from spraysolver import __version__, spray_case
+from spraysolver.campaign import metrics
+from spraysolver.campaign.runner import CAMPAIGN_NC, Job
+from spraysolver.campaign.schema import Campaign, Metric, seed_list
+from spraysolver.config import load_case, toml_value
+from spraysolver.output import FIELDS_FILE, RUN_FILE
+
+
+def _extract(ds: xr.Dataset, metric: Metric) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(values, times)``: the field at the metric's time (times None), or the series."""
+    if metric.field is not None:
+        return metrics.field_at(ds, metric.field, metric.time), None
+    return np.asarray(ds[metric.series].values, float), np.asarray(ds["time"].values, float)
+
+
+def _units(ds: xr.Dataset, metric: Metric) -> str:
+    return str(ds[metric.field or metric.series].attrs.get("units", "1"))
+
+
+def write_campaign_nc(
+    campaign: Campaign,
+    case_dir: Path,
+    out: Path,
+    jobs: list[Job],
+    failed: dict[str, str],
+    campaign_text: str,
+) -> Path:
+    """Gather every run's metrics into ``out/campaign.nc`` (replaced atomically)."""
+    rules = [r.name for r in campaign.rule]
+    levels, seeds = campaign.levels, seed_list(campaign)
+    shape = (len(rules), len(levels), len(seeds))
+    completed = np.zeros(shape, np.int8)
+    steps = np.full(shape, -1, np.int64)
+    n_end = np.full(shape, -1, np.int64)
+    exponent_b = np.full(len(rules), np.nan)
+    n_target = np.full(shape[:2], np.nan)
+    base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
+    length = base.mesh.x[1] - base.mesh.x[0]
+
+    reference, ref_units, ref_used = _reference(campaign, jobs, failed)
+    data: dict[str, tuple] = {}
+    by_level: dict[tuple[str, int], list[Job]] = {}
+    for job in jobs:
+        if job.group == "runs":
+            by_level.setdefault((job.rule, job.nx), []).append(job)
+    per_metric = {
+        m.name: {
+            "error": np.full(shape, np.nan),
+            "functional": np.full(shape, np.nan),
+            "bias": np.full(shape[:2], np.nan),
+            "cell_std": np.full(shape[:2], np.nan),
+        }
+        for m in campaign.metric
+    }
+    for (rule, nx), level_jobs in by_level.items():
+        r, lv = rules.index(rule), levels.index(nx)
+        case = load_case(case_dir, list(level_jobs[0].overrides))
+        exponent_b[r] = spray_case.scaling_rule(case.parcels).exponent_b(case.mesh.dim)
+        n_target[r, lv] = spray_case.n_parcels_target(case)
+        samples: dict[str, list[tuple[int, np.ndarray]]] = {m.name: [] for m in campaign.metric}
+        for job in level_jobs:
+            s = seeds.index(job.seed)
+            if job.label in failed or not (Path(job.out_dir) / FIELDS_FILE).is_file():
+                continue
+            record = json.loads((Path(job.out_dir) / RUN_FILE).read_text(encoding="utf-8"))
+            completed[r, lv, s] = 1
+            steps[r, lv, s] = record["steps"]
+            n_end[r, lv, s] = record.get("n_parcels", -1)
+            with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+                for metric in campaign.metric:
+                    values, times = _extract(ds, metric)
+                    ref = reference.get(metric.name)
+                    if ref is None:
+                        continue
+                    if times is None:
+                        ref_values = metrics.restrict(ref[0], metrics.ratio(ref[0].shape[-1], nx))
+                    else:
+                        ia, ib = metrics.common_times(times, ref[1])
+                        values, ref_values = values[ia], ref[0][ib]
+                    samples[metric.name].append((s, values, ref_values))
+        for metric in campaign.metric:
+            found = samples[metric.name]
+            if not found:
+                continue
+            stats = metrics.ensemble_statistics(
+                [v for _, v, _ in found], found[0][2], metric.norm
+            )
+            slot = per_metric[metric.name]
+            for (s, values, _), error in zip(found, stats["error"], strict=True):
+                slot["error"][r, lv, s] = error
+                slot["functional"][r, lv, s] = float(np.mean(values))
+            slot["bias"][r, lv] = stats["bias"]
+            slot["cell_std"][r, lv] = stats["cell_std"]
+
+    dims3, dims2 = ("rule", "nx", "seed"), ("rule", "nx")
+    for metric in campaign.metric:
+        slot, units = per_metric[metric.name], ref_units.get(metric.name, "1")
+        what = (
+            f"{metric.field} at t = {toml_value(metric.time)}"
+            if metric.field
+            else f"time series {metric.series} on the common output times"
+        )
+        attrs = {
+            "units": units,
+            "metric_quantity": metric.field or metric.series,
+            "metric_kind": "field" if metric.field else "series",
+            "norm": metric.norm,
+            "norm_definition": {
+                "L1": "sum |e| dV / V", "L2": "sqrt(sum e^2 dV / V)", "Linf": "max |e|"
+            }[metric.norm],
+            "reference": ref_used,
+            "restriction": "exact conservative cell averaging over reference.nx / nx fine cells"
+            if metric.field
+            else "none (common output times)",
+        }  # fmt: skip
+        data[metric.name] = (
+            dims3, slot["error"], {**attrs, "long_name": f"{metric.norm} error of {what}"}
+        )
+        data[f"{metric.name}_bias"] = (
+            dims2, slot["bias"],
+            {**attrs, "long_name": f"{metric.norm} norm of ensemble mean minus reference, {what}"},
+        )  # fmt: skip
+        data[f"{metric.name}_cell_std"] = (
+            dims2, slot["cell_std"],
+            {**attrs, "long_name": f"{metric.norm} norm of the per-cell std over seeds, {what}"},
+        )  # fmt: skip
+        data[f"{metric.name}_functional"] = (
+            dims3, slot["functional"],
+            {"units": units, "long_name": f"mean of {what} over the domain (or times)"},
+        )  # fmt: skip
+        ref = reference.get(metric.name)
+        data[f"{metric.name}_reference_functional"] = (
+            (), float(np.mean(ref[0])) if ref is not None else np.nan,
+            {"units": units, "long_name": f"mean of the reference {what}"},
+        )  # fmt: skip
+    data["completed"] = (dims3, completed, {"units": "1", "long_name": "1 if the run completed"})
+    data["steps"] = (dims3, steps, {"units": "1", "long_name": "time steps of the run"})
+    data["n_parcels_end"] = (dims3, n_end, {"units": "1", "long_name": "parcels at the end"})
+    data["exponent_b"] = (("rule",), exponent_b, {"units": "1", "long_name": "b of ppc ~ dx^-b"})
+    data["n_parcels_target"] = (
+        dims2, n_target, {"units": "1", "long_name": "parcels the rule asks for, all sources"}
+    )  # fmt: skip
+    levels_arr = np.array(levels, np.int64)
+    ny_factor = 1 if base.mesh.dim == 1 else base.mesh.ny / base.mesh.nx
+    data["n_cells"] = (
+        ("nx",), (levels_arr * levels_arr * ny_factor).astype(np.int64) if base.mesh.dim == 2
+        else levels_arr, {"units": "1", "long_name": "cells of the mesh"},
+    )  # fmt: skip
+    coords = {
+        "rule": ("rule", np.array(rules, dtype=object), {"long_name": "parcel rule"}),
+        "nx": ("nx", np.array(levels, np.int64), {"units": "1", "long_name": "cells in x"}),
+        "seed": ("seed", np.array(seeds, np.int64), {"units": "1", "long_name": "case seed"}),
+        "dx": ("nx", length / np.array(levels, float), {"units": "m", "long_name": "cell size"}),
+    }
+    ds = xr.Dataset(data, coords=coords)
+    ds.attrs = {
+        "Conventions": "CF-1.10",
+        "title": " ".join(campaign.description.split()),
+        "spraysolver_version": __version__,
+        "campaign_toml": campaign_text,
+        "base_case_toml": base.to_toml(),
+        "dim": base.mesh.dim,
+        "domain_length_x": length,
+        "reference_nx": campaign.reference.nx,
+        "reference_runs": ref_used,
+        "failed_runs": json.dumps(dict(sorted(failed.items()))),
+        "n_failed_runs": len(failed),
+    }
+    path = out / CAMPAIGN_NC
+    tmp = path.with_suffix(".nc.tmp")
+    ds.to_netcdf(tmp, format="NETCDF4")
+    os.replace(tmp, path)
+    return path
+
+
+def _reference(
+    campaign: Campaign, jobs: list[Job], failed: dict[str, str]
+) -> tuple[dict[str, tuple[np.ndarray, np.ndarray | None]], dict[str, str], str]:
+    """The ensemble mean of the completed reference runs, per metric, and their units."""
+    ref_jobs = [
+        j for j in jobs
+        if j.group == "reference" and j.label not in failed
+        and (Path(j.out_dir) / FIELDS_FILE).is_file()
+    ]  # fmt: skip
+    if not ref_jobs:
+        return {}, {}, "none: every reference run failed"
+    values: dict[str, list[np.ndarray]] = {m.name: [] for m in campaign.metric}
+    times: dict[str, np.ndarray | None] = {}
+    units: dict[str, str] = {}
+    for job in ref_jobs:
+        with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+            for metric in campaign.metric:
+                v, t = _extract(ds, metric)
+                values[metric.name].append(v)
+                times[metric.name] = t
+                units[metric.name] = _units(ds, metric)
+    seeds = " ".join(str(j.seed) for j in ref_jobs)
+    used = (
+        f"mean of {len(ref_jobs)} runs of {campaign.reference.name} at nx = {ref_jobs[0].nx}, "
+        f"seeds {seeds}"
+    )
+    mean = {name: (np.mean(np.stack(v), axis=0), times[name]) for name, v in values.items()}
+    return mean, units, used

@@ -1,0 +1,299 @@
+"""Campaign files: ``campaign.toml`` read with ``tomllib`` and validated like case files.
+
+A campaign names a base case, the refinement levels (``mesh.nx`` values), the parcel rules,
+the seeds, a reference and the error metrics (DESIGN.md section 4, "Campaigns"). The
+pydantic schema below is strict (unknown keys, wrong types and non-finite numbers are
+refused); ``_check_consistency`` then applies the rules that involve several keys and
+validates *every* case the campaign will run (base case + overrides + level + rule + seed),
+so a campaign that would fail on bad input is refused before anything is written. Every
+refusal is one ``spraysolver.config.ConfigError`` line naming the file, the dotted key and
+what is allowed; the words come from the same ``allowed`` text the case schema uses, and
+``docs/campaign-reference.md`` is generated from these models (``python -m
+spraysolver.campaign.docs``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from spraysolver.config import (
+    ConfigError,
+    Finite,
+    _key_at,
+    _toml_error,
+    load_case,
+    toml_value,
+    validate_model,
+)
+from spraysolver.output import FIELD_ATTRS, SERIES_ATTRS
+from spraysolver.spray.injection import SAMPLING_METHODS
+from spraysolver.spray.scaling import RULES as PARCEL_RULES
+
+CAMPAIGN_FILE = "campaign.toml"
+
+Count = Annotated[int, Field(ge=1, le=2**31 - 1)]
+Seed = Annotated[int, Field(ge=0, le=2**62)]
+Overrides = dict[str, Any]
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+"""Rule and metric names become directory names and netCDF labels: no spaces or slashes."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class ParcelRule(_Strict):
+    """``[[rule]]``: one parcel-scaling rule of the study (the case's ``[parcels]`` keys).
+
+    Each key is passed to every run of the rule as ``--set parcels.<key>=<value>``; a key
+    left out keeps the base case's value. ``set`` adds further overrides for this rule only
+    (e.g. another deposition kernel, to compare kernels on the same footing).
+    """
+
+    name: str = Field(
+        description="label of the rule: runs go to DIR/runs/<name>/ (letters, digits, _ . -)"
+    )
+    rule: Literal[PARCEL_RULES] = Field(  # type: ignore[valid-type]
+        description="parcel-scaling rule (DESIGN.md section 1)"
+    )
+    exponent: Finite | None = Field(None, description="b of rule power (1); power only")
+    order: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = Field(
+        None, description="target order p of rule target-order (1); target-order only"
+    )
+    n_ref: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = Field(
+        None, description="parcels per source on the reference mesh; default the case's"
+    )
+    nx_ref: Annotated[int, Field(ge=1, le=2**31 - 1)] | None = Field(
+        None, description="cells in x of the reference mesh; default the case's"
+    )
+    sampling: Literal[SAMPLING_METHODS] | None = Field(  # type: ignore[valid-type]
+        None, description="unit sequence of the sampling; default the case's"
+    )
+    set: Overrides = Field({}, description="extra case overrides for this rule, dotted keys")
+
+    def overrides(self) -> list[tuple[str, Any]]:
+        """The ``(dotted key, value)`` overrides of this rule, ``[parcels]`` keys first."""
+        keys = ("rule", "exponent", "order", "n_ref", "nx_ref", "sampling")
+        out = [(f"parcels.{k}", getattr(self, k)) for k in keys if getattr(self, k) is not None]
+        return out + list(self.set.items())
+
+
+class Reference(ParcelRule):
+    """``[reference]``: the finer, better-sampled runs whose ensemble mean is the reference.
+
+    Each metric's reference is the mean over the reference seeds, restricted to each level
+    by exact cell averaging, so ``nx`` must be an integer multiple of every level.
+    """
+
+    name: str = Field("reference", description="label of the reference (letters, digits, _ . -)")
+    nx: Annotated[int, Field(ge=2, le=2**31 - 1)] = Field(
+        description="cells in x of the reference runs (2D: mesh.ny scaled by the same factor)"
+    )
+    seeds: Count = Field(4, description="number n of reference seeds")
+    first_seed: Seed = Field(1, description="reference seeds are first_seed .. first_seed + n - 1")
+
+
+class Metric(_Strict):
+    """``[[metric]]``: an error norm of a field at one output time, or of a time series.
+
+    Field metric (``field``): the norm of ``run - reference`` on the run's mesh, the
+    reference restricted conservatively to the run's cells. Series metric (``series``):
+    the norm over the output times the run and the reference share. Norms are
+    volume (or time) averages, in the units of the field: ``L1 = sum |e| dV / V``,
+    ``L2 = sqrt(sum e^2 dV / V)``, ``Linf = max |e|``.
+    """
+
+    name: str = Field(
+        description="name of the metric in campaign.nc (letters, digits, _ . -)"
+    )
+    field: Literal[tuple(FIELD_ATTRS)] | None = Field(  # type: ignore[valid-type]
+        None, description="a field of fields.nc; give field or series"
+    )
+    series: Literal[tuple(SERIES_ATTRS)] | None = Field(  # type: ignore[valid-type]
+        None, description="a time series of fields.nc; give field or series"
+    )
+    norm: Literal["L1", "L2", "Linf"] = Field("L2", description="error norm")
+    time: Literal["end"] | Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = Field(
+        "end", description='output time of a field metric (s), or "end"; field only'
+    )
+
+
+class Campaign(_Strict):
+    """A whole campaign file."""
+
+    description: str = Field("", description="free text saying what the study shows")
+    case: str = Field(description="base case directory, relative to the campaign file")
+    levels: Annotated[list[Annotated[int, Field(ge=2, le=2**31 - 1)]], Field(min_length=1)] = (
+        Field(description="mesh.nx of each level, increasing (2D: mesh.ny scaled alike)")
+    )
+    seeds: Count = Field(description="number n of seeds of every (rule, level)")
+    first_seed: Seed = Field(
+        1, description="seeds are first_seed .. first_seed + n - 1 (raise it to add seeds later)"
+    )
+    set: Overrides = Field({}, description="case overrides applied to every run, dotted keys")
+    rule: Annotated[list[ParcelRule], Field(min_length=1)] = Field(
+        description="the parcel rules compared, see [[rule]]"
+    )
+    reference: Reference = Field(description="the reference runs, see [reference]")
+    metric: Annotated[list[Metric], Field(min_length=1)] = Field(
+        description="the error metrics, see [[metric]]"
+    )
+
+
+def seed_list(table: Campaign | Reference) -> list[int]:
+    """The seeds of a campaign or of its reference: ``first_seed .. first_seed + seeds - 1``."""
+    return list(range(table.first_seed, table.first_seed + table.seeds))
+
+
+RULES = (
+    "`levels` increase strictly.",
+    "Rule and metric names are unique, of letters, digits, `_`, `.` and `-`.",
+    "`reference.nx` is an integer multiple of every level (exact conservative restriction).",
+    "A metric gives exactly one of `field` and `series`; `time` is for fields only, and a"
+    " numeric `time` must be one of the base case's output times.",
+    "`exponent` is for rule `power` only (and required there), `order` for `target-order`.",
+    "`set` keys must not be `mesh.nx`, `mesh.ny` or `seed` (the campaign sets them).",
+    "Every run the campaign implies (each rule at each level, and the reference) must be a"
+    " valid case; a refusal names the campaign key that leads to it.",
+)
+"""The rules ``_check_consistency`` applies, in words (rendered in the reference)."""
+
+_CAMPAIGN_KEYS = ("mesh.nx", "mesh.ny", "seed")
+
+
+def load_campaign(path: str | os.PathLike) -> tuple[Campaign, Path]:
+    """Read and validate a campaign file; returns the campaign and its base case directory.
+
+    Raises ``ConfigError`` (one line: file, dotted key, what is allowed) on any refusal.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / CAMPAIGN_FILE
+    if not path.is_file():
+        raise ConfigError(path, "", "missing; give a campaign file (TOML)")
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(path, "", f"cannot be read ({err.strerror or err})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        key = _key_at(data.decode("utf-8", errors="replace").split("\n"), line)
+        raise ConfigError(path, key, f"not UTF-8 text at line {line}; save it as UTF-8") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        key, message = _toml_error(text, str(err))
+        raise ConfigError(path, key, message) from None
+    campaign = validate_model(raw, path, Campaign)
+    case_dir = (path.parent / campaign.case).resolve()
+    try:
+        _check_consistency(campaign, case_dir)
+    except ConfigError as err:
+        raise ConfigError(path, err.key, err.message) from None
+    return campaign, case_dir
+
+
+def run_overrides(campaign: Campaign, rule: ParcelRule, nx: int, seed: int, dim: int,
+                  nx_base: int, ny_base: int | None) -> list[str]:  # fmt: skip
+    """The ``--set`` strings of one run: campaign ``set``, the rule, the level and the seed.
+
+    In 2D ``mesh.ny`` is the base case's ``ny`` scaled by ``nx / nx_base`` (rounded; the
+    consistency check refuses levels where it is not an integer).
+    """
+    pairs = [*campaign.set.items(), *rule.overrides(), ("mesh.nx", nx), ("seed", seed)]
+    if dim == 2:
+        pairs.append(("mesh.ny", ny_base * nx // nx_base))
+    return [f"{key}={toml_value(value)}" for key, value in pairs]
+
+
+def _check_consistency(campaign: Campaign, case_dir: Path) -> None:
+    """Rules that involve several keys; raise ``ConfigError`` (without file) on the first."""
+    levels = campaign.levels
+    if any(b <= a for a, b in zip(levels, levels[1:], strict=False)):
+        raise ConfigError("", "levels", f"must increase strictly (got {toml_value(levels)})")
+    for table, items in (("rule", campaign.rule), ("metric", campaign.metric)):
+        names = [item.name for item in items]
+        for n, name in enumerate(names):
+            if not NAME_PATTERN.fullmatch(name):
+                raise ConfigError(
+                    "", f"{table}[{n}].name",
+                    f"must be letters, digits, _ . - starting with a letter or digit "
+                    f"(got {toml_value(name)})",
+                )  # fmt: skip
+            if name in names[:n]:
+                raise ConfigError("", f"{table}[{n}].name", f"{name!r} is used twice; be unique")
+    ref = campaign.reference
+    for nx in levels:
+        if ref.nx % nx:
+            raise ConfigError(
+                "", "reference.nx",
+                f"must be an integer multiple of every level for exact cell averaging "
+                f"({ref.nx} / {nx} = {ref.nx / nx:.6g})",
+            )  # fmt: skip
+    rules = [(f"rule[{n}]", rule) for n, rule in enumerate(campaign.rule)]
+    for key, rule in [*rules, ("reference", ref)]:
+        for name, kind in (("exponent", "power"), ("order", "target-order")):
+            if (getattr(rule, name) is not None) != (rule.rule == kind):
+                need = "required" if getattr(rule, name) is None else "only allowed"
+                raise ConfigError("", f"{key}.{name}", f'{need} when rule = "{kind}"')
+    for key, table in [("set", campaign.set)] + [(f"{k}.set", r.set) for k, r in rules] + [
+        ("reference.set", ref.set)
+    ]:
+        for name in table:
+            if name in _CAMPAIGN_KEYS:
+                raise ConfigError("", f"{key}.{_quoted(name)}", "set by the campaign; remove it")
+    base = _load(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()], "case")
+    dim, nx0, ny0 = base.mesh.dim, base.mesh.nx, base.mesh.ny
+    if base.spray is None:
+        raise ConfigError("", "case", f"{case_dir} has no [spray]: nothing for parcel rules")
+    for nx in [*levels, ref.nx]:
+        if dim == 2 and (ny0 * nx) % nx0:
+            raise ConfigError(
+                "", "levels", f"nx = {nx} scales mesh.ny = {ny0} to a non-integer in 2D"
+            )
+    for key, rule in [*rules, ("reference", ref)]:
+        for nx in [ref.nx] if rule is ref else levels:
+            seeds = seed_list(ref if rule is ref else campaign)
+            # seeds only enter the random streams; one seed stands for all
+            _load(case_dir, run_overrides(campaign, rule, nx, seeds[0], dim, nx0, ny0), key)
+    _check_metrics(campaign, base)
+
+
+def _check_metrics(campaign: Campaign, base: Any) -> None:
+    end, interval = base.time.end, base.output_interval
+    for n, metric in enumerate(campaign.metric):
+        key = f"metric[{n}]"
+        if (metric.field is None) == (metric.series is None):
+            raise ConfigError("", key, "give exactly one of field and series")
+        if metric.series is not None and "time" in metric.model_fields_set:
+            raise ConfigError("", f"{key}.time", "only allowed with field")
+        if isinstance(metric.time, float):
+            k = round(metric.time / interval)
+            if not (0 <= k * interval <= end and math.isclose(k * interval, metric.time)):
+                raise ConfigError(
+                    "", f"{key}.time",
+                    f'must be "end" or an output time, a multiple of {interval:g} s up to '
+                    f"{end:g} s (got {metric.time:g})",
+                )  # fmt: skip
+
+
+def _load(case_dir: Path, overrides: list[str], key: str) -> Any:
+    """``load_case`` with a refusal re-worded to name the campaign key that caused it."""
+    try:
+        return load_case(case_dir, overrides)
+    except ConfigError as err:
+        where = f"{err.source}: {err.key}: " if err.key else f"{err.source}: "
+        raise ConfigError("", key, f"gives a refused run ({where}{err.message})") from None
+
+
+def _quoted(name: str) -> str:
+    return toml_value(name) if "." in name else name

@@ -1,0 +1,296 @@
+"""Campaigns: bad files refused, resuming runs nothing twice, executor independence, failures.
+
+Every campaign here is a tiny study of ``cases/evaporating-cloud-1d`` (2 levels of 16 and
+32 cells, 2 seeds, a reference at 64 cells, 1e-4 s simulated): a run takes a few hundredths
+of a second once numba's cache is warm, so each campaign costs about a second, most of it
+loading and validating cases.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from spraysolver import cli
+from spraysolver.campaign import metrics
+from spraysolver.campaign.runner import JobResult, jobs_of, run_campaign
+from spraysolver.campaign.schema import load_campaign
+
+CASE = Path(__file__).resolve().parents[1] / "cases" / "evaporating-cloud-1d"
+
+CAMPAIGN = f"""\
+description = "tiny test campaign"
+case = "{CASE}"
+levels = [16, 32]
+seeds = 2
+set = {{ "time.end" = 1e-4, "output.interval" = 5e-5 }}
+
+[[rule]]
+name = "b1"
+rule = "power"
+exponent = 1.0
+n_ref = 64
+nx_ref = 16
+
+[[rule]]
+name = "ppc"
+rule = "fixed-per-cell"
+n_ref = 64
+nx_ref = 16
+
+[reference]
+nx = 64
+rule = "power"
+exponent = 1.0
+n_ref = 128
+nx_ref = 16
+seeds = 2
+
+[[metric]]
+name = "Yv_L1"
+field = "Y_vapor"
+norm = "L1"
+
+[[metric]]
+name = "liquid_series"
+series = "liquid_mass"
+norm = "Linf"
+"""
+
+RUNS = 2 + 2 * 2 * 2
+"""Reference seeds + rules x levels x seeds of CAMPAIGN."""
+
+
+def write(tmp_path: Path, text: str = CAMPAIGN) -> Path:
+    path = tmp_path / "campaign.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def edit(*pairs: tuple[str, str]) -> str:
+    text = CAMPAIGN
+    for old, new in pairs:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    return text
+
+
+def run(path: Path, out: Path, workers: int = 1, report=None) -> list[JobResult]:
+    campaign, case_dir = load_campaign(path)
+    return run_campaign(campaign, case_dir, out, path.read_text(), workers, report=report)
+
+
+BAD = [
+    (edit(("levels =", "levelz =")), "levelz", "unknown key"),
+    (edit(("[16, 32]", "[32, 16]")), "levels", "increase"),
+    (edit(("nx = 64", "nx = 48")), "reference.nx", "integer multiple"),
+    (edit(('rule = "power"\nexponent = 1.0\nn_ref = 64', 'rule = "power"\nn_ref = 64')),
+     "rule[0].exponent", "required"),  # fmt: skip
+    (edit(('field = "Y_vapor"', 'field = "Y_vap"')), "metric[0].field", '"Y_vapor"'),
+    (edit(('field = "Y_vapor"', 'field = "Y_vapor"\nseries = "liquid_mass"')), "metric[0]",
+     "exactly one"),  # fmt: skip
+    (edit(('"time.end" = 1e-4', '"mesh.nx" = 8')), 'set."mesh.nx"', "set by the campaign"),
+    (edit(('"time.end" = 1e-4', '"time.end" = -1.0')), "case", "time.end"),
+    (edit(("seeds = 2\nset", "seeds = 0\nset")), "seeds", ">= 1"),
+    (edit(('norm = "L1"', 'norm = "L1"\ntime = 3e-5')), "metric[0].time", "output time"),
+    (edit(('name = "ppc"', 'name = "b1"')), "rule[1].name", "twice"),
+    (edit(('name = "ppc"', 'name = "a/b"')), "rule[1].name", "letters, digits"),
+    (edit((f'case = "{CASE}"', 'case = "no-such-case"')), "case", "not a directory"),
+    (edit(("n_ref = 64\nnx_ref = 16\n\n[[rule]]", "n_ref = 0\nnx_ref = 16\n\n[[rule]]")),
+     "rule[0].n_ref", "> 0"),  # fmt: skip
+    ("levels = [16, \n", "levels", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize(("text", "key", "words"), BAD)
+def test_bad_campaign_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, text, key, words):
+    path = write(tmp_path, text)
+    out = tmp_path / "out"
+    status = cli.main(["campaign", "run", str(path), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1, err
+    assert str(path) in err and f": {key}: " in err and words in err, err
+    assert not out.exists()
+
+
+def test_bad_worker_count_is_bad_input(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["campaign", "run", str(write(tmp_path)), "--workers", "0"])
+    assert stop.value.code == 2
+    assert "--workers" in capsys.readouterr().err
+
+
+def _stamps(out: Path) -> dict[str, int]:
+    """fields.nc modification time (ns) of every run: changes exactly when a run reruns."""
+    return {str(p.parent.relative_to(out)): p.stat().st_mtime_ns for p in out.rglob("fields.nc")}
+
+
+def test_interrupted_campaign_resumes_without_running_anything_twice(tmp_path):
+    path, out = write(tmp_path), tmp_path / "out"
+
+    class Killed(Exception):
+        pass
+
+    def kill_after_three(result, done, total):
+        if done == 3:
+            raise Killed
+
+    with pytest.raises(Killed):
+        run(path, out, report=kill_after_three)
+    first = _stamps(out)
+    assert len(first) == 3 and not (out / "campaign.nc").exists()
+    # one finished run whose record was lost mid-write counts as not done, and reruns
+    victim = out / "runs" / "b1" / "nx16" / "seed1"
+    assert str(victim.relative_to(out)) in first
+    record = json.loads((victim / "run.json").read_text())
+    (victim / "run.json").write_text(json.dumps({**record, "status": "running"}))
+
+    results = run(path, out)
+    statuses = {r.label: r.status for r in results}
+    assert sum(s == "skipped" for s in statuses.values()) == 2
+    assert sum(s == "completed" for s in statuses.values()) == RUNS - 2
+    assert statuses["runs/b1/nx16/seed1"] == "completed"
+    second = _stamps(out)
+    for label, stamp in first.items():
+        assert (second[label] == stamp) == (label != "runs/b1/nx16/seed1"), label
+    assert len(second) == RUNS
+    # a third call finds everything done
+    assert all(r.status == "skipped" for r in run(path, out))
+    assert _stamps(out) == second
+
+
+def test_changed_campaign_reruns_only_what_changed(tmp_path):
+    out = tmp_path / "out"
+    run(write(tmp_path), out)
+    before = _stamps(out)
+    changed = edit(('name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64',
+                    'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 32'))  # fmt: skip
+    results = run(write(tmp_path, changed), out)
+    rerun = {r.label for r in results if r.status == "completed"}
+    assert rerun == {f"runs/ppc/nx{nx}/seed{s}" for nx in (16, 32) for s in (1, 2)}
+    after = _stamps(out)
+    assert all(after[k] == v for k, v in before.items() if not k.startswith("runs/ppc"))
+
+
+def _data(path: Path) -> xr.Dataset:
+    with xr.open_dataset(path) as ds:
+        return ds.load()
+
+
+def test_results_do_not_depend_on_the_executor(tmp_path):
+    path = write(tmp_path)
+    run(path, tmp_path / "one", workers=1)  # in this process
+    run(path, tmp_path / "two", workers=2)  # a spawn process pool, runs finish in any order
+    a, b = _data(tmp_path / "one" / "campaign.nc"), _data(tmp_path / "two" / "campaign.nc")
+    xr.testing.assert_identical(a, b)  # bit for bit, attributes included
+    assert np.isfinite(a["Yv_L1"]).all() and (a["Yv_L1"] > 0).all()
+
+
+def test_campaign_nc_layout_and_metrics(tmp_path):
+    path, out = write(tmp_path), tmp_path / "out"
+    run(path, out)
+    ds = _data(out / "campaign.nc")
+    assert ds["Yv_L1"].dims == ("rule", "nx", "seed")
+    assert list(ds["rule"].values) == ["b1", "ppc"] and list(ds["nx"].values) == [16, 32]
+    assert ds["Yv_L1"].attrs["norm"] == "L1" and ds["dx"].attrs["units"] == "m"
+    np.testing.assert_allclose(ds["dx"], 0.05 / np.array([16, 32]), rtol=1e-15)
+    assert (ds["completed"] == 1).all() and ds.attrs["n_failed_runs"] == 0
+    np.testing.assert_array_equal(ds["exponent_b"], [1.0, 0.0])
+    # N = n_ref (nx / nx_ref)^(d + b): 64 * 2^2 for b = 1, 64 * 2 for b = 0 at nx = 32
+    np.testing.assert_allclose(ds["n_parcels_target"], [[64, 256], [64, 128]])
+    # recompute one error by hand from the files: L1 of run - restricted reference mean
+    refs = [
+        xr.open_dataset(out / "reference" / "reference" / "nx64" / f"seed{s}" / "fields.nc")
+        for s in (1, 2)
+    ]
+    ref = np.mean([r["Y_vapor"].isel(time=-1).values for r in refs], axis=0)
+    with xr.open_dataset(out / "runs" / "ppc" / "nx32" / "seed2" / "fields.nc") as r:
+        mine = r["Y_vapor"].isel(time=-1).values
+    coarse = ref.reshape(32, 2).mean(axis=1)
+    expected = np.mean(np.abs(mine - coarse))
+    assert ds["Yv_L1"].sel(rule="ppc", nx=32, seed=2).item() == pytest.approx(expected, 1e-14)
+    for r in refs:
+        r.close()
+    # at nx = nx_ref both rules ask for the same parcels: same seed, same run, same error
+    np.testing.assert_array_equal(
+        ds["Yv_L1"].sel(rule="b1", nx=16), ds["Yv_L1"].sel(rule="ppc", nx=16)
+    )
+
+
+def test_failing_run_is_recorded_and_the_rest_completes(tmp_path, capsys):
+    text = edit(('name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64\nnx_ref = 16',
+                 'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64\nnx_ref = 16\n'
+                 'set = { "time.max_steps" = 3 }'))  # fmt: skip
+    path, out = write(tmp_path, text), tmp_path / "out"
+    status = cli.main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"])
+    captured = capsys.readouterr()
+    assert status == 1
+    assert "4 run(s) failed" in captured.err
+    ds = _data(out / "campaign.nc")
+    assert (ds["completed"].sel(rule="ppc") == 0).all()
+    assert (ds["completed"].sel(rule="b1") == 1).all()
+    assert np.isnan(ds["Yv_L1"].sel(rule="ppc")).all()
+    assert np.isfinite(ds["Yv_L1"].sel(rule="b1")).all()
+    failed = json.loads(ds.attrs["failed_runs"])
+    assert len(failed) == 4 and all("max_steps" in why for why in failed.values())
+    record = json.loads((out / "runs" / "ppc" / "nx16" / "seed1" / "run.json").read_text())
+    assert record["status"] == "failed" and "max_steps" in record["reason"]
+    assert captured.out.count("failed: reached time.max_steps") == 4  # one line per run
+
+
+def test_report_and_plan_from_a_campaign(tmp_path, capsys):
+    path, out = write(tmp_path), tmp_path / "out"
+    run(path, out)
+    assert cli.main(["campaign", "report", str(out), "--bootstrap", "200"]) == 0
+    text = capsys.readouterr().out
+    assert "Yv_L1" in text and "order" in text
+    for name in ("convergence.nc", "convergence.csv", "convergence_Yv_L1.png"):
+        assert (out / name).stat().st_size > 0
+    conv = _data(out / "convergence.nc")
+    assert conv["theoretical_order"].sel(metric="Yv_L1").values.tolist() == [1.0, 0.5]
+    plan = ["campaign", "plan", str(out), "--order", "1", "--levels", "16", "32", "64"]
+    assert cli.main(plan) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line.split() for line in lines if line.split() and line.split()[0].isdigit()]
+    ppc = [float(r[2]) for r in rows]
+    # order 1 means b = 1: ppc doubles per halving of dx (exactly by the model; 1e-3 is the
+    # rounding of the 4 printed digits)
+    assert np.allclose(np.array(ppc[1:]) / ppc[:-1], 2.0, rtol=1e-3)
+
+
+def test_report_of_a_directory_without_campaign_is_bad_input(tmp_path, capsys):
+    assert cli.main(["campaign", "report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "campaign.nc: missing" in err
+
+
+def test_jobs_layout(tmp_path):
+    campaign, case_dir = load_campaign(write(tmp_path))
+    jobs = jobs_of(campaign, case_dir, tmp_path)
+    labels = [j.label for j in jobs]
+    assert labels[:2] == ["reference/reference/nx64/seed1", "reference/reference/nx64/seed2"]
+    assert "runs/ppc/nx32/seed2" in labels and len(jobs) == RUNS
+    job = next(j for j in jobs if j.label == "runs/b1/nx32/seed2")
+    assert {"mesh.nx=32", "seed=2", 'parcels.rule="power"', "parcels.exponent=1.0"} <= set(
+        job.overrides
+    )
+
+
+def test_restriction_is_exact_cell_averaging():
+    fine = np.arange(12.0) ** 2
+    # block means of 0, 1, 4 | 9, 16, 25 | ...; exact up to the rounding of a 3-term mean
+    expected = [5 / 3, 50 / 3, 149 / 3, 302 / 3]
+    np.testing.assert_allclose(metrics.restrict(fine, 3), expected, rtol=1e-15)
+    two_d = np.arange(24.0).reshape(4, 6)
+    coarse = metrics.restrict(two_d, 2)
+    assert coarse.shape == (2, 3) and coarse[0, 0] == (0 + 1 + 6 + 7) / 4
+    # the mean (the conserved quantity) is unchanged by restriction
+    assert math.isclose(coarse.mean(), two_d.mean(), rel_tol=1e-15)
+    with pytest.raises(ValueError, match="integer ratio"):
+        metrics.ratio(48, 32)
