@@ -81,17 +81,22 @@ def bootstrap_order(
     """95 % percentile-bootstrap interval of ``observed_order`` (``errors``: levels x seeds).
 
     Every resample draws, for every level independently, as many seeds as it has finite
-    errors, with replacement, and refits the slope of the resampled means.
+    errors, with replacement, and refits the slope of the resampled means (vectorised over
+    the resamples: ``slope = sum (x - x_m)(y - y_m) / sum (x - x_m)^2``, ``x = log dx``,
+    ``y = log mean``).
     """
-    finite = [row[np.isfinite(row)] for row in errors]
-    if sum(len(row) > 0 for row in finite) < 2 or all(len(row) < 2 for row in finite):
+    keep = [k for k, row in enumerate(errors) if np.isfinite(row).any()]
+    rows = [errors[k][np.isfinite(errors[k])] for k in keep]
+    if len(rows) < 2 or all(len(row) < 2 for row in rows):
         return math.nan, math.nan
-    slopes = np.empty(resamples)
-    for k in range(resamples):
-        means = np.array(
-            [rng.choice(row, len(row)).mean() if len(row) else np.nan for row in finite]
-        )
-        slopes[k] = observed_order(dx, means)
+    means = np.column_stack(
+        [row[rng.integers(0, len(row), (resamples, len(row)))].mean(axis=1) for row in rows]
+    )
+    x = np.log(dx[keep])
+    with _quiet():
+        y = np.log(np.where(means > 0, means, np.nan))
+    x = x - x.mean()
+    slopes = (y - y.mean(axis=1, keepdims=True)) @ x / (x @ x)
     tail = 100 * (1 - CONFIDENCE) / 2
     low, high = np.nanpercentile(slopes, [tail, 100 - tail])
     return float(low), float(high)

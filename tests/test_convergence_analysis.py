@@ -1,0 +1,147 @@
+"""``postprocess/convergence.py`` on synthetic campaigns whose true orders are known.
+
+The synthetic error of seed ``s`` at cell size ``dx`` is ``E = C dx^p (1 + 0.2 z_s)`` (or
+the two-part model of DESIGN.md section 1), ``z_s`` standard normal: multiplicative noise
+like the parcel noise of a real campaign, with no solver run, so these tests take about a
+second and check the statistics themselves.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+PATH = Path(__file__).resolve().parents[1] / "postprocess" / "convergence.py"
+_spec = importlib.util.spec_from_file_location("convergence_under_test", PATH)
+conv = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(conv)
+
+NX = np.array([16, 32, 64, 128, 256])
+DX = 1.0 / NX
+
+
+@pytest.mark.parametrize("order", [0.5, 1.0, 2.0])
+def test_observed_order_and_bootstrap_coverage(order):
+    rng = np.random.default_rng(7)
+    trials, seeds, covered, orders = 200, 8, 0, []
+    for _ in range(trials):
+        errors = 0.3 * DX[:, None] ** order * (1 + 0.2 * rng.standard_normal((len(NX), seeds)))
+        low, high = conv.bootstrap_order(DX, errors, 1000, rng)
+        orders.append(conv.observed_order(DX, errors.mean(axis=1)))
+        covered += low <= order <= high
+    # the slope is unbiased: its spread per trial is ~0.027 (20 % noise / sqrt(8) seeds over
+    # a factor 16 in dx), so the mean of 200 trials is within 0.002 (1 sd); 0.01 is 5 sd
+    assert abs(np.mean(orders) - order) < 0.01
+    # nominal 95 %; the percentile bootstrap under-covers slightly with 8 seeds
+    # (spread shrunk by sqrt(7/8)); binomial sd of 200 trials is 1.5 %: 0.88 is > 3 sd below
+    assert 0.88 <= covered / trials <= 1.0
+
+
+def test_error_model_fit_recovers_both_parts_exactly():
+    A, B, q, b = 3.0, 0.02, 2.0, 1.0
+    mse = A * DX ** (2 * q) + B * DX ** (1 + b)
+    a, bb = conv.fit_error_model(DX, mse, q, b)
+    # exact data: the weighted least squares solution is exact up to round-off
+    assert a == pytest.approx(A, rel=1e-9) and bb == pytest.approx(B, rel=1e-9)
+    # a part that is absent comes out zero (non-negative least squares), not negative
+    a0, b0 = conv.fit_error_model(DX, B * DX ** (1 + b), q, b)
+    assert a0 == pytest.approx(0.0, abs=1e-12) and b0 == pytest.approx(B, rel=1e-9)
+
+
+def test_richardson_and_gci_on_a_known_expansion():
+    h = np.array([1 / 16, 1 / 32, 1 / 64])
+    p, f_ext, gci, note = conv.richardson(h, 1.0 + 0.3 * h**2)
+    assert note == "" and p == pytest.approx(2.0, abs=1e-9) and f_ext == pytest.approx(1.0, 1e-12)
+    f1, f2 = 1.0 + 0.3 * h[2] ** 2, 1.0 + 0.3 * h[1] ** 2
+    assert gci == pytest.approx(1.25 * abs((f1 - f2) / f1) / (2.0**2 - 1), rel=1e-9)
+    assert np.isnan(conv.richardson(h, np.array([1.0, 1.1, 1.0]))[0])
+    assert "monotone" in conv.richardson(h, np.array([1.0, 1.1, 1.0]))[3]
+    assert "ratio" in conv.richardson(np.array([1 / 16, 1 / 32, 1 / 96]), h)[3]
+
+
+def synthetic_campaign(seeds: int = 12, noise: float = 0.1, rng_seed: int = 3) -> xr.Dataset:
+    """A campaign.nc of three rules b = 0, 1, 3 whose errors follow DESIGN.md section 1:
+    ``E^2 = A dx^4 + B dx^(1+b)``, with multiplicative noise per seed."""
+    rng = np.random.default_rng(rng_seed)
+    rules, b = ["b0", "b1", "b3"], np.array([0.0, 1.0, 3.0])
+    A, B = 1.0, 0.1
+    exact = np.sqrt(A * DX[None, :] ** 4 + B * DX[None, :] ** (1 + b[:, None]))
+    errors = exact[:, :, None] * (1 + noise * rng.standard_normal((3, len(NX), seeds)))
+    dims = ("rule", "nx", "seed")
+    attrs = {"units": "1", "norm": "L2"}
+    return xr.Dataset(
+        {
+            "E": (dims, errors, attrs),
+            "E_bias": (dims[:2], np.sqrt(A) * np.broadcast_to(DX**2, (3, len(NX))), attrs),
+            "E_cell_std": (dims[:2], np.sqrt(B * DX[None, :] ** (1 + b[:, None])), attrs),
+            "E_functional": (dims, 1.0 + errors, {"units": "1"}),
+            "exponent_b": (("rule",), b),
+        },
+        coords={"rule": rules, "nx": NX, "seed": np.arange(1, seeds + 1), "dx": ("nx", DX)},
+        attrs={"title": "synthetic"},
+    )
+
+
+def test_analysis_recovers_the_design_orders():
+    data = synthetic_campaign()
+    out = conv.analyse(data, q=2.0, resamples=2000).sel(metric="E")
+    np.testing.assert_allclose(out["theoretical_order"], [0.5, 1.0, 2.0])
+    for rule, design in (("b0", 0.5), ("b1", 1.0)):
+        r = out.sel(rule=rule)
+        b = float(rule[1])
+        # the known order of the synthetic data: the slope of its noise-free error; the
+        # A dx^4 part lifts it above the design order by at most 0.05 (b = 1, coarse end)
+        truth = conv.observed_order(DX, np.sqrt(DX**4 + 0.1 * DX ** (1 + b)))
+        assert design <= truth < design + 0.05
+        assert r["order_ci_low"] <= truth <= r["order_ci_high"], rule
+        # 10 % noise over 12 seeds: slope sd ~ 0.1 / sqrt(12) / 1.4 ~ 0.02; 0.06 is 3 sd
+        assert abs(r["observed_order"] - truth) < 0.06, rule
+        # the fit finds the statistical part to within the noise (10 % / sqrt(12) ~ 3 % per
+        # level, 10 % allowed)
+        np.testing.assert_allclose(r["statistical_part"], np.sqrt(0.1 * DX ** (1 + b)), rtol=0.1)
+    b3 = out.sel(rule="b3")
+    # b = 3: both parts are order 2; the slope is 2 and the fit's parts add to E^2 = 1.1 dx^4
+    assert abs(b3["observed_order"] - 2.0) < 0.06
+    total = b3["deterministic_part"] ** 2 + b3["statistical_part"] ** 2
+    np.testing.assert_allclose(total, 1.1 * DX**4, rtol=0.1)
+    assert (out["n_seeds"] == 12).all()
+
+
+def test_report_writes_table_netcdf_csv_and_plots(tmp_path, capsys):
+    synthetic_campaign().to_netcdf(tmp_path / "campaign.nc")
+    assert conv.main([str(tmp_path), "--bootstrap", "200"]) == 0
+    printed = capsys.readouterr().out
+    assert "order" in printed and "b3" in printed
+    with open(tmp_path / "convergence.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 3 * len(NX)
+    assert {r["rule"] for r in rows} == {"b0", "b1", "b3"} and float(rows[0]["dx_m"]) == 1 / 16
+    assert (tmp_path / "convergence_E.png").stat().st_size > 0
+    with xr.open_dataset(tmp_path / "convergence.nc") as ds:
+        assert ds["observed_order"].dims == ("metric", "rule")
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
+    assert conv.main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "campaign.nc: missing" in err
+    (tmp_path / "campaign.nc").write_text("not netcdf")
+    assert conv.main([str(tmp_path)]) == 2
+    assert "cannot be read" in capsys.readouterr().err
+
+
+def test_analysis_does_not_import_the_solver():
+    code = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location('c', {str(PATH)!r})\n"
+        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m)\n"
+        "assert not [k for k in sys.modules if k.startswith('spraysolver')], 'imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
