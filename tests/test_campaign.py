@@ -104,6 +104,11 @@ BAD = [
     (edit(("n_ref = 64\nnx_ref = 16\n\n[[rule]]", "n_ref = 0\nnx_ref = 16\n\n[[rule]]")),
      "rule[0].n_ref", "> 0"),  # fmt: skip
     ("levels = [16, \n", "levels", "not valid TOML"),
+    (edit(('set = { "time.end" = 1e-4, "output.interval" = 5e-5 }', "set = 3")), "set",
+     "a table of case keys"),  # fmt: skip
+    (edit(('n_ref = 128\nnx_ref = 16\nseeds = 2', 'n_ref = 128\nnx_ref = 16\nseeds = 2\n'
+           'set = { "coupling.deposition" = "cubic" }')), "reference",
+     "coupling.deposition"),  # fmt: skip
 ]
 
 
@@ -280,6 +285,26 @@ def test_jobs_layout(tmp_path):
     assert {"mesh.nx=32", "seed=2", 'parcels.rule="power"', "parcels.exponent=1.0"} <= set(
         job.overrides
     )
+
+
+def test_nested_and_dotted_set_tables_are_the_same(tmp_path):
+    nested = edit(('set = { "time.end" = 1e-4, "output.interval" = 5e-5 }',
+                   "set = { time = { end = 1e-4 }, output.interval = 5e-5 }"))  # fmt: skip
+    a, case_a = load_campaign(write(tmp_path))
+    b, case_b = load_campaign(write(tmp_path, nested))
+    assert jobs_of(a, case_a, tmp_path) == jobs_of(b, case_b, tmp_path)
+
+
+def test_campaign_reference_is_generated_from_the_schema_and_its_example_is_valid(tmp_path):
+    from spraysolver.campaign import docs
+
+    committed = docs.DOC_PATH.read_text(encoding="utf-8")
+    assert committed == docs.generate(), "run python -m spraysolver.campaign.docs"
+    example = committed.split("```toml\n")[1].split("```")[0]
+    assert 'case = "../evaporating-cloud-1d"' in example
+    campaign, _ = load_campaign(write(tmp_path, example.replace("../evaporating-cloud-1d",
+                                                                str(CASE))))  # fmt: skip
+    assert len(campaign.rule) == 4 and campaign.levels == [16, 32, 64, 128, 256]
 
 
 def test_restriction_is_exact_cell_averaging():

@@ -125,7 +125,7 @@ def write_campaign_nc(
     for metric in campaign.metric:
         slot, units = per_metric[metric.name], ref_units.get(metric.name, "1")
         what = (
-            f"{metric.field} at t = {toml_value(metric.time)}"
+            f"{metric.field} at t = {'end' if metric.time is None else metric.time} s"
             if metric.field
             else f"time series {metric.series} on the common output times"
         )

@@ -60,13 +60,13 @@ def norm(error: np.ndarray, kind: str) -> float:
     raise ValueError(f"norm {kind!r} is not one of {', '.join(NORMS)}")
 
 
-def field_at(ds: xr.Dataset, name: str, time: float | str) -> np.ndarray:
-    """Field ``name`` at output ``time`` (s, or ``"end"`` for the last output).
+def field_at(ds: xr.Dataset, name: str, time: float | None) -> np.ndarray:
+    """Field ``name`` at output ``time`` (s; ``None`` for the last output).
 
     Raises ``ValueError`` when the file has no output at that time.
     """
     times = ds["time"].values
-    if time == "end":
+    if time is None:
         k = len(times) - 1
     else:
         hits = np.flatnonzero(np.isclose(times, time, rtol=0.0, atol=TIME_RTOL * times[-1]))

@@ -21,9 +21,10 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from spraysolver.config import (
+    INT64_MAX,
     ConfigError,
     Finite,
     _key_at,
@@ -39,7 +40,7 @@ from spraysolver.spray.scaling import RULES as PARCEL_RULES
 CAMPAIGN_FILE = "campaign.toml"
 
 Count = Annotated[int, Field(ge=1, le=2**31 - 1)]
-Seed = Annotated[int, Field(ge=0, le=2**62)]
+Seed = Annotated[int, Field(ge=0, le=INT64_MAX)]
 Overrides = dict[str, Any]
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 """Rule and metric names become directory names and netCDF labels: no spaces or slashes."""
@@ -49,7 +50,30 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
 
 
-class ParcelRule(_Strict):
+SET_ALLOWED = 'a table of case keys and values, e.g. {"time.end" = 1e-3}'
+"""What a ``set`` table accepts (its type, ``dict[str, Any]``, has no schema words)."""
+
+
+def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"time": {"end": 1}}`` and ``{"time.end": 1}`` both mean ``{"time.end": 1}``."""
+    flat: dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+class _WithSet(_Strict):
+    @field_validator("set", check_fields=False)
+    @classmethod
+    def _dotted(cls, value: dict[str, Any]) -> dict[str, Any]:
+        return _flatten(value)
+
+
+class ParcelRule(_WithSet):
     """``[[rule]]``: one parcel-scaling rule of the study (the case's ``[parcels]`` keys).
 
     Each key is passed to every run of the rule as ``--set parcels.<key>=<value>``; a key
@@ -120,12 +144,12 @@ class Metric(_Strict):
         None, description="a time series of fields.nc; give field or series"
     )
     norm: Literal["L1", "L2", "Linf"] = Field("L2", description="error norm")
-    time: Literal["end"] | Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = Field(
-        "end", description='output time of a field metric (s), or "end"; field only'
+    time: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = Field(
+        None, description="output time of a field metric (s); default the last; field only"
     )
 
 
-class Campaign(_Strict):
+class Campaign(_WithSet):
     """A whole campaign file."""
 
     description: str = Field("", description="free text saying what the study shows")
@@ -193,6 +217,7 @@ def load_campaign(path: str | os.PathLike) -> tuple[Campaign, Path]:
     except tomllib.TOMLDecodeError as err:
         key, message = _toml_error(text, str(err))
         raise ConfigError(path, key, message) from None
+    _check_set_tables(raw, path)
     campaign = validate_model(raw, path, Campaign)
     case_dir = (path.parent / campaign.case).resolve()
     try:
@@ -200,6 +225,21 @@ def load_campaign(path: str | os.PathLike) -> tuple[Campaign, Path]:
     except ConfigError as err:
         raise ConfigError(path, err.key, err.message) from None
     return campaign, case_dir
+
+
+def _check_set_tables(raw: dict, path: Path) -> None:
+    """Refuse a ``set`` that is not a table, in the words of ``SET_ALLOWED``."""
+    places = [("set", raw.get("set", {}))]
+    rules = raw.get("rule", [])
+    if isinstance(rules, list):
+        places += [(f"rule[{n}].set", r.get("set", {})) for n, r in enumerate(rules)
+                   if isinstance(r, dict)]  # fmt: skip
+    ref = raw.get("reference", {})
+    if isinstance(ref, dict):
+        places.append(("reference.set", ref.get("set", {})))
+    for key, value in places:
+        if not isinstance(value, dict):
+            raise ConfigError(path, key, f"must be {SET_ALLOWED} (got {toml_value(value)})")
 
 
 def run_overrides(campaign: Campaign, rule: ParcelRule, nx: int, seed: int, dim: int,
@@ -276,12 +316,12 @@ def _check_metrics(campaign: Campaign, base: Any) -> None:
             raise ConfigError("", key, "give exactly one of field and series")
         if metric.series is not None and "time" in metric.model_fields_set:
             raise ConfigError("", f"{key}.time", "only allowed with field")
-        if isinstance(metric.time, float):
+        if metric.time is not None:
             k = round(metric.time / interval)
             if not (0 <= k * interval <= end and math.isclose(k * interval, metric.time)):
                 raise ConfigError(
                     "", f"{key}.time",
-                    f'must be "end" or an output time, a multiple of {interval:g} s up to '
+                    f"must be an output time, a multiple of {interval:g} s up to "
                     f"{end:g} s (got {metric.time:g})",
                 )  # fmt: skip
 

@@ -1,0 +1,213 @@
+"""Generate ``docs/campaign-reference.md`` from the campaign schema.
+
+    python -m spraysolver.campaign.docs            # (re)write docs/campaign-reference.md
+    python -m spraysolver.campaign.docs --check    # exit 1 if the file differs from the schema
+
+The key tables come from the pydantic models of ``spraysolver.campaign.schema`` through the
+same helpers as the case reference (``spraysolver.docs``), so the words match the error
+messages; a test compares the committed file with ``generate()``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from spraysolver.campaign.schema import (
+    RULES,
+    SET_ALLOWED,
+    Campaign,
+    Metric,
+    ParcelRule,
+    Reference,
+)
+from spraysolver.docs import _doc, _table
+
+DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "campaign-reference.md"
+
+INTRO = """\
+# Campaign file reference
+
+<!-- Generated from spraysolver/campaign/schema.py by `python -m spraysolver.campaign.docs`;
+do not edit. -->
+
+A campaign refines one case under several parcel-scaling rules, with an ensemble of seeds
+per rule and level, and measures the error against a finer, better-sampled reference
+(DESIGN.md sections 1 and 4). It is a [TOML](https://toml.io) file:
+
+    spraysolver campaign run CAMPAIGN.toml [--out DIR] [--workers N]
+                             [--scheduler ADDRESS | --local-cluster]
+    spraysolver campaign report DIR [--deterministic-order Q] [--bootstrap B]
+    spraysolver campaign plan DIR --order P [--target-error E] [--at-nx NX] [--levels NX ...]
+
+The file is checked like a case file before anything runs: unknown keys, wrong types and
+out-of-range values, and every case the campaign implies (each rule at each level, and
+the reference) is validated, so a campaign that would fail on bad input exits with
+status 2 and one line naming the file, the dotted key and what is allowed, for example
+
+    spraysolver: error: study/campaign.toml: reference.nx: must be an integer multiple of \
+every level for exact cell averaging (1000 / 64 = 15.625)
+
+## What runs, and where
+
+Each run is the base case with, in this order, the campaign's `set`, the rule's
+`[parcels]` keys and `set`, `mesh.nx` = the level (in 2D `mesh.ny` scaled by the same
+factor) and `seed`. Runs go to `DIR/runs/<rule>/nx<NX>/seed<S>/` and the reference runs to
+`DIR/reference/<name>/nx<NX>/seed<S>/` (`DIR` defaults to `output/` next to the campaign
+file); each holds the usual `fields.nc` and `run.json`. Each run is a pure function of its
+case and seed, so the results are bit-identical whatever executor and worker count.
+
+- **Executors.** `--workers N` runs at a time, by default the CPUs the process may use (each
+  run is a single-threaded process; on a machine shared with others, give a smaller `N`).
+  With one worker the runs go in this process, one after the other; with more, a process
+  pool (`spawn`). `--local-cluster` runs on a `dask.distributed` LocalCluster of `N`
+  single-threaded workers, `--scheduler tcp://host:8786` on an existing dask cluster whose
+  workers see the same file system.
+- **Resuming.** A run whose `run.json` says `completed` and whose `fields.nc` opens and holds
+  the case the campaign asks for (its `case_toml` attribute) is not run again: a killed
+  campaign resumes, and an edited campaign reruns exactly the runs it changed.
+- **Failures.** A failed run is recorded (its `run.json` says `failed` with the reason, and
+  `campaign.nc` lists it in `failed_runs`); the other runs go on, and the exit status is 1
+  at the end. Its metrics are NaN.
+- **Progress.** A bar on an interactive terminal, else one line per finished run.
+
+## What `campaign.nc` holds
+
+Dimensions `rule`, `nx`, `seed`; coordinate `dx(nx)` (m). For each metric `M`:
+`M(rule, nx, seed)` the error norm of each run against the reference; `M_bias(rule, nx)`
+the norm of (ensemble mean - reference); `M_cell_std(rule, nx)` the norm of the per-cell
+standard deviation over seeds; `M_functional(rule, nx, seed)` the domain (or time) mean
+of the field (series), and `M_reference_functional`. Per run `completed`, `steps`,
+`n_parcels_end`; per rule `exponent_b`, per rule and level `n_parcels_target`; per level
+`n_cells`. Attributes say the norm, its definition, the restriction and which reference
+runs were averaged.
+
+- **Reference.** The mean of the reference seeds' fields, restricted to each level by exact
+  cell averaging (the reference `nx` must be an integer multiple of every level; other
+  ratios are refused). Its own noise is that of `reference.seeds` runs at `reference.nx`
+  cells: it enters every bias, so give the reference many parcels (a high exponent) and
+  seeds. At `nx = nx_ref` rules that differ only in their exponent ask for the same
+  parcels, so their runs of a seed are the same run (common random numbers).
+- **Norms.** Volume averages in the field's units: `L1 = sum |e| dV / V`,
+  `L2 = sqrt(sum e^2 dV / V)`, `Linf = max |e|`; for a series the same over the common
+  output times.
+
+## `campaign report` and `campaign plan`
+
+`report` runs `postprocess/convergence.py` (which reads `campaign.nc` only): per rule and
+level the mean error, bias, spread over seeds and per-cell spread; the observed order (least
+squares on log-log) with a 95 % percentile-bootstrap interval over seeds (Efron &
+Tibshirani 1993); the fit `E^2 = A dx^(2q) + B dx^(1+b)` split into a deterministic and a
+statistical part; Richardson extrapolation and the GCI (Roache 1998) of the ensemble-mean
+functional on the three finest levels where they converge monotonically. It prints the
+table and writes `DIR/convergence.nc`, `DIR/convergence.csv` and
+`DIR/convergence_<metric>.png` (with the theoretical slopes `min((1+b)/2, q)`).
+
+`plan` fits the transient statistical model `sigma^2 = C dx / ppc` to the measured per-cell
+spread of one rule, and prints for a target order `p` (and a target spread at one level,
+by default the measured one at the finest level) the parcels per cell, the total parcels
+and the cost per run of each level, from a cost per step `d + a cells + c parcels` fitted
+to the runs' `run.json` (`wall_time_s`, `steps`, `n_parcels`), and the `[parcels]` rule
+that gives those numbers.
+
+## Example
+
+A five-level study of the four named rules on `cases/evaporating-cloud-1d` (the file in a
+directory next to the case). The reference is sampled on a lattice, so its own parcel
+noise is far below that of any level; check the cost with `campaign plan` after a pilot
+(the `b3` rule multiplies the parcels per cell by 8 per level, so its finest level
+dominates).
+
+```toml
+description = "Parcel-scaling rules on the evaporating cloud"
+case = "../evaporating-cloud-1d"
+levels = [16, 32, 64, 128, 256]
+seeds = 8
+set = { "time.end" = 2.0e-4, "output.interval" = 5.0e-5 }
+
+[[rule]]
+name = "fixed-total"
+rule = "fixed-total"
+n_ref = 1024
+nx_ref = 16
+
+[[rule]]
+name = "b0"
+rule = "fixed-per-cell"
+n_ref = 64
+nx_ref = 16
+
+[[rule]]
+name = "b1"
+rule = "power"
+exponent = 1.0
+n_ref = 64
+nx_ref = 16
+
+[[rule]]
+name = "b3"
+rule = "target-order"
+order = 2.0
+n_ref = 16
+nx_ref = 16
+
+[reference]
+nx = 512
+rule = "power"
+exponent = 1.0
+n_ref = 64
+nx_ref = 16
+seeds = 1
+sampling = "lattice"
+
+[[metric]]
+name = "Yv_L2"
+field = "Y_vapor"
+norm = "L2"
+
+[[metric]]
+name = "T_L1"
+field = "T"
+norm = "L1"
+time = 1.0e-4
+```
+"""
+
+SECTIONS = (
+    (Campaign, "## Top level"),
+    (ParcelRule, "## `[[rule]]`"),
+    (Reference, "## `[reference]`"),
+    (Metric, "## `[[metric]]`"),
+)
+
+
+def generate() -> str:
+    """The whole text of ``docs/campaign-reference.md``."""
+    parts = [INTRO.rstrip()]
+    for model, heading in SECTIONS:
+        rows = [row.replace("dict[str, typing.Any]", SET_ALLOWED) for row in _table(model)]
+        parts.append("\n".join([heading, "", _doc(model), "", *rows]))
+    rules = "\n".join(f"- {rule}" for rule in RULES)
+    parts.append(f"## Rules that involve several keys\n\n{rules}")
+    return "\n\n".join(parts) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write (or check) the campaign reference; 1 if ``--check`` finds it stale."""
+    parser = argparse.ArgumentParser(prog="python -m spraysolver.campaign.docs")
+    parser.add_argument("--check", action="store_true", help="compare, do not write")
+    args = parser.parse_args(argv)
+    text = generate()
+    if args.check:
+        current = DOC_PATH.read_text(encoding="utf-8") if DOC_PATH.is_file() else None
+        if current != text:
+            print(f"{DOC_PATH} is stale; run python -m spraysolver.campaign.docs", file=sys.stderr)
+            return 1
+        return 0
+    DOC_PATH.write_text(text, encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
