@@ -74,8 +74,11 @@ def _campaign_parsers(verbs: argparse._SubParsersAction) -> None:
         "--workers", type=_positive_int, metavar="N",
         help="runs at a time (default: the CPUs this process may use)",
     )  # fmt: skip
-    run.add_argument("--scheduler", metavar="ADDRESS", help="run on this dask.distributed cluster")
-    run.add_argument(
+    where = run.add_mutually_exclusive_group()
+    where.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on this dask.distributed cluster"
+    )
+    where.add_argument(
         "--local-cluster", action="store_true", help="run on a dask LocalCluster of N workers"
     )
     report = sub.add_parser("report", help="error table, observed orders and plots of DIR")
