@@ -11,6 +11,9 @@ Per metric, rule and level ``nx`` (cell size ``dx``), over the seeds ``s = 1..n`
 - ``mean_error = mean_s E_s`` and ``error_std = std_s E_s`` (``ddof = 1``);
 - ``bias`` = norm of (ensemble mean field - reference) and ``cell_std`` = norm of the
   per-cell std over seeds, both computed by the campaign (``M_bias``, ``M_cell_std``);
+  the ensemble mean of ``n`` seeds still carries noise of variance ``std^2 / n`` per cell,
+  so for L2 metrics ``bias_debiased = sqrt(max(bias^2 - cell_std^2 / n, 0))`` removes it
+  (unbiased in ``bias^2``; NaN for the other norms, where no such identity holds);
 - ``observed_order``: least-squares slope of ``log mean_error`` against ``log dx``;
   its 95 % confidence interval is the percentile bootstrap (Efron & Tibshirani, *An
   Introduction to the Bootstrap*, 1993, ch. 13): the seeds of every level are resampled
@@ -19,7 +22,9 @@ Per metric, rule and level ``nx`` (cell size ``dx``), over the seeds ``s = 1..n`
 - the error model of DESIGN.md section 1, ``E^2 = A dx^(2q) + B dx^(1+b)`` with ``q`` the
   deterministic order (default 2) and ``b`` the rule's exponent, fitted to ``mean_s E_s^2``
   by non-negative least squares in relative terms (each level weighted by ``1/E^2``);
-  ``deterministic_part = sqrt(A dx^(2q))`` and ``statistical_part = sqrt(B dx^(1+b))``;
+  ``deterministic_part = sqrt(A dx^(2q))`` and ``statistical_part = sqrt(B dx^(1+b))``
+  (when ``2q = 1 + b``, e.g. b = 3 with q = 2, the two parts have the same shape and only
+  their sum is determined: the fit then reports it all as deterministic);
 - ``theoretical_order = min((1 + b)/2, q)``;
 - Richardson extrapolation and the grid convergence index (Roache, *Verification and
   Validation in Computational Science and Engineering*, 1998, ch. 5) of the ensemble-mean
@@ -50,8 +55,8 @@ from scipy.optimize import nnls
 GCI_SAFETY = 1.25
 """Roache's safety factor for a three-grid study."""
 CONFIDENCE = 0.95
-LEVEL_KEYS = ("mean_error", "bias", "error_std", "cell_std", "deterministic_part",
-              "statistical_part", "rms_error", "n_seeds")  # fmt: skip
+LEVEL_KEYS = ("mean_error", "bias", "bias_debiased", "error_std", "cell_std",
+              "deterministic_part", "statistical_part", "rms_error", "n_seeds")  # fmt: skip
 """Results per (metric, rule, level), in table order."""
 RULE_KEYS = ("observed_order", "order_ci_low", "order_ci_high", "theoretical_order", "fit_A",
              "fit_B", "richardson_order", "richardson_extrapolated", "gci_fine")  # fmt: skip
@@ -169,6 +174,9 @@ def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0
             lv["rms_error"][m, r], lv["n_seeds"][m, r] = np.sqrt(mse), n
             lv["bias"][m, r] = ds[f"{name}_bias"].sel(rule=rule).values
             lv["cell_std"][m, r] = ds[f"{name}_cell_std"].sel(rule=rule).values
+            if ds[name].attrs["norm"] == "L2":
+                noise = lv["cell_std"][m, r] ** 2 / np.maximum(n, 1)
+                lv["bias_debiased"][m, r] = np.sqrt(np.maximum(lv["bias"][m, r] ** 2 - noise, 0))
             lv["deterministic_part"][m, r] = np.sqrt(A * dx ** (2 * q))
             lv["statistical_part"][m, r] = np.sqrt(B * dx ** (1 + b))
             low, high = bootstrap_order(dx, errors, resamples, rng)
@@ -191,6 +199,7 @@ def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0
         "rms_error": "sqrt of the mean over seeds of the squared error norm",
         "bias": "norm of ensemble mean minus reference (from campaign.nc)",
         "cell_std": "norm of the per-cell std over seeds (from campaign.nc)",
+        "bias_debiased": "sqrt(max(bias^2 - cell_std^2 / n_seeds, 0)); L2 metrics only",
         "deterministic_part": "sqrt(A dx^(2q)) of the fit E^2 = A dx^(2q) + B dx^(1+b)",
         "statistical_part": "sqrt(B dx^(1+b)) of the fit E^2 = A dx^(2q) + B dx^(1+b)",
         "n_seeds": "seeds with a finite error",
@@ -246,20 +255,20 @@ def _quiet():
 
 def table(conv: xr.Dataset) -> str:
     """The human-readable table: one block per metric, one row per rule and level."""
-    lines = []
+    lines = ["bias* = bias with the ensemble-mean noise removed (L2 metrics)"]
     for metric in conv["metric"].values:
         c = conv.sel(metric=metric)
         q = conv.attrs["deterministic_order_q"]
         lines.append(f"{metric} ({c['metric_units'].item()}); q = {q}")
         lines.append(
-            f"  {'rule':<14}{'nx':>6}{'mean err':>12}{'bias':>12}{'err std':>12}"
-            f"{'cell std':>12}{'determ.':>12}{'statist.':>12}{'seeds':>6}"
+            f"  {'rule':<14}{'nx':>6}{'mean err':>11}{'bias':>11}{'bias*':>11}{'err std':>11}"
+            f"{'cell std':>11}{'determ.':>11}{'statist.':>11}{'seeds':>6}"
         )
         for rule in conv["rule"].values:
             cr = c.sel(rule=rule)
             for k, nx in enumerate(conv["nx"].values):
-                row = [cr[v].values[k] for v in LEVEL_KEYS[:6]]
-                cells = "".join(f"{v:>12.4g}" for v in row)
+                row = [cr[v].values[k] for v in LEVEL_KEYS[:7]]
+                cells = "".join(f"{v:>11.4g}" for v in row)
                 lines.append(f"  {rule:<14}{nx:>6}{cells}{int(cr['n_seeds'].values[k]):>6}")
             order = (
                 f"  {rule:<14}order {cr['observed_order'].item():.3g} "

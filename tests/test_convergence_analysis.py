@@ -112,6 +112,8 @@ def test_analysis_recovers_the_design_orders():
     total = b3["deterministic_part"] ** 2 + b3["statistical_part"] ** 2
     np.testing.assert_allclose(total, 1.1 * DX**4, rtol=0.1)
     assert (out["n_seeds"] == 12).all()
+    # L2: the ensemble-mean noise (cell_std^2 / 12 seeds) comes off the squared bias exactly
+    np.testing.assert_allclose(b3["bias_debiased"], np.sqrt(1.0 - 0.1 / 12) * DX**2, rtol=1e-12)
 
 
 def test_report_writes_table_netcdf_csv_and_plots(tmp_path, capsys):
