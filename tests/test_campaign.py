@@ -104,6 +104,8 @@ BAD = [
     (edit(("n_ref = 64\nnx_ref = 16\n\n[[rule]]", "n_ref = 0\nnx_ref = 16\n\n[[rule]]")),
      "rule[0].n_ref", "> 0"),  # fmt: skip
     ("levels = [16, \n", "levels", "not valid TOML"),
+    (edit(('name = "ppc"', 'name = "ppc"\nlevels = [16, 64]')), "rule[1].levels", "some of"),
+    (edit(('name = "ppc"', 'name = "ppc"\nlevels = [32, 16]')), "rule[1].levels", "increasing"),
     (edit(('set = { "time.end" = 1e-4, "output.interval" = 5e-5 }', "set = 3")), "set",
      "a table of case keys"),  # fmt: skip
     (edit(('n_ref = 128\nnx_ref = 16\nseeds = 2', 'n_ref = 128\nnx_ref = 16\nseeds = 2\n'
@@ -285,6 +287,21 @@ def test_jobs_layout(tmp_path):
     assert {"mesh.nx=32", "seed=2", 'parcels.rule="power"', "parcels.exponent=1.0"} <= set(
         job.overrides
     )
+
+
+def test_a_rule_on_some_levels_only(tmp_path, capsys):
+    text = edit(("levels = [16, 32]", "levels = [16, 32, 64]"),
+                ('name = "ppc"', 'name = "ppc"\nlevels = [16, 32]'))  # fmt: skip
+    out = tmp_path / "out"
+    results = run(write(tmp_path, text), out)
+    assert len(results) == 2 + 3 * 2 + 2 * 2 and all(r.status == "completed" for r in results)
+    ds = _data(out / "campaign.nc")
+    np.testing.assert_array_equal(ds["planned"], [[1, 1, 1], [1, 1, 0]])
+    assert np.isnan(ds["Yv_L1"].sel(rule="ppc", nx=64)).all()
+    assert np.isfinite(ds["Yv_L1"].sel(rule="ppc", nx=32)).all() and ds.attrs["n_failed_runs"] == 0
+    assert cli.main(["campaign", "report", str(out), "--bootstrap", "100"]) == 0
+    conv = _data(out / "convergence.nc")
+    assert np.isfinite(conv["observed_order"]).all()  # two levels are enough for a slope
 
 
 def test_nested_and_dotted_set_tables_are_the_same(tmp_path):

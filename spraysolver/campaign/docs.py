@@ -79,9 +79,9 @@ Dimensions `rule`, `nx`, `seed`; coordinate `dx(nx)` (m). For each metric `M`:
 the norm of (ensemble mean - reference); `M_cell_std(rule, nx)` the norm of the per-cell
 standard deviation over seeds; `M_functional(rule, nx, seed)` the domain (or time) mean
 of the field (series), and `M_reference_functional`. Per run `completed`, `steps`,
-`n_parcels_end`; per rule `exponent_b`, per rule and level `n_parcels_target`; per level
-`n_cells`. Attributes say the norm, its definition, the restriction and which reference
-runs were averaged.
+`n_parcels_end`; per rule `exponent_b`, per rule and level `planned` and
+`n_parcels_target`; per level `n_cells`. Attributes say the norm, its definition, the
+restriction and which reference runs were averaged.
 
 - **Reference.** The mean of the reference seeds' fields, restricted to each level by exact
   cell averaging (the reference `nx` must be an integer multiple of every level; other

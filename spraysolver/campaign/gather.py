@@ -12,8 +12,9 @@ For each ``[[metric]]`` named ``M`` the file holds
 - ``M_functional(rule, nx, seed)``: the volume (time) average of the field (series), a
   scalar for Richardson extrapolation; ``M_reference_functional`` is the reference's.
 
-and, per run, ``completed``, ``steps`` and ``n_parcels_end``; per rule and level the rule's
-``exponent_b`` and ``n_parcels_target``. A missing value (failed run, failed reference) is
+and, per run, ``completed``, ``steps`` and ``n_parcels_end``; per rule ``exponent_b``, per
+rule and level ``planned`` (a rule may run on some levels only) and ``n_parcels_target``.
+A missing value (failed run, failed reference, level not planned) is
 NaN; ``failed_runs`` (global attribute, JSON) says which and why. Nothing in the file
 depends on wall-clock time or on the executor, so two executions give identical data.
 """
@@ -63,6 +64,7 @@ def write_campaign_nc(
     n_end = np.full(shape, -1, np.int64)
     exponent_b = np.full(len(rules), np.nan)
     n_target = np.full(shape[:2], np.nan)
+    planned = np.zeros(shape[:2], np.int8)
     base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
     length = base.mesh.x[1] - base.mesh.x[0]
 
@@ -83,6 +85,7 @@ def write_campaign_nc(
     }
     for (rule, nx), level_jobs in by_level.items():
         r, lv = rules.index(rule), levels.index(nx)
+        planned[r, lv] = 1
         case = load_case(case_dir, list(level_jobs[0].overrides))
         exponent_b[r] = spray_case.scaling_rule(case.parcels).exponent_b(case.mesh.dim)
         n_target[r, lv] = spray_case.n_parcels_target(case)
@@ -163,6 +166,9 @@ def write_campaign_nc(
             {"units": units, "long_name": f"mean of the reference {what}"},
         )  # fmt: skip
     data["completed"] = (dims3, completed, {"units": "1", "long_name": "1 if the run completed"})
+    data["planned"] = (
+        dims2, planned, {"units": "1", "long_name": "1 if the rule runs on this level"}
+    )  # fmt: skip
     data["steps"] = (dims3, steps, {"units": "1", "long_name": "time steps of the run"})
     data["n_parcels_end"] = (dims3, n_end, {"units": "1", "long_name": "parcels at the end"})
     data["exponent_b"] = (("rule",), exponent_b, {"units": "1", "long_name": "b of ppc ~ dx^-b"})

@@ -78,7 +78,7 @@ def jobs_of(campaign: Campaign, case_dir: Path, out: Path) -> list[Job]:
 
     jobs = [make("reference", ref, ref.nx, s) for s in seed_list(ref)]
     for rule in campaign.rule:
-        for nx in campaign.levels:
+        for nx in rule.levels or campaign.levels:
             jobs += [make("runs", rule, nx, s) for s in seed_list(campaign)]
     return jobs
 

@@ -41,6 +41,7 @@ CAMPAIGN_FILE = "campaign.toml"
 
 Count = Annotated[int, Field(ge=1, le=2**31 - 1)]
 Seed = Annotated[int, Field(ge=0, le=INT64_MAX)]
+Cells = Annotated[int, Field(ge=2, le=2**31 - 1)]
 Overrides = dict[str, Any]
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 """Rule and metric names become directory names and netCDF labels: no spaces or slashes."""
@@ -73,13 +74,8 @@ class _WithSet(_Strict):
         return _flatten(value)
 
 
-class ParcelRule(_WithSet):
-    """``[[rule]]``: one parcel-scaling rule of the study (the case's ``[parcels]`` keys).
-
-    Each key is passed to every run of the rule as ``--set parcels.<key>=<value>``; a key
-    left out keeps the base case's value. ``set`` adds further overrides for this rule only
-    (e.g. another deposition kernel, to compare kernels on the same footing).
-    """
+class _RuleKeys(_WithSet):
+    """The keys a rule and the reference share: a name, ``[parcels]`` keys and ``set``."""
 
     name: str = Field(
         description="label of the rule: runs go to DIR/runs/<name>/ (letters, digits, _ . -)"
@@ -109,7 +105,22 @@ class ParcelRule(_WithSet):
         return out + list(self.set.items())
 
 
-class Reference(ParcelRule):
+class ParcelRule(_RuleKeys):
+    """``[[rule]]``: one parcel-scaling rule of the study (the case's ``[parcels]`` keys).
+
+    Each key is passed to every run of the rule as ``--set parcels.<key>=<value>``; a key
+    left out keeps the base case's value. ``set`` adds further overrides for this rule only
+    (e.g. another deposition kernel, to compare kernels on the same footing). ``levels``
+    runs the rule on some of the campaign's levels only (a rule whose finest levels cost too
+    much); its other levels are NaN in ``campaign.nc``.
+    """
+
+    levels: Annotated[list[Cells], Field(min_length=2)] | None = Field(
+        None, description="the campaign levels this rule runs on; default all"
+    )
+
+
+class Reference(_RuleKeys):
     """``[reference]``: the finer, better-sampled runs whose ensemble mean is the reference.
 
     Each metric's reference is the mean over the reference seeds, restricted to each level
@@ -117,7 +128,7 @@ class Reference(ParcelRule):
     """
 
     name: str = Field("reference", description="label of the reference (letters, digits, _ . -)")
-    nx: Annotated[int, Field(ge=2, le=2**31 - 1)] = Field(
+    nx: Cells = Field(
         description="cells in x of the reference runs (2D: mesh.ny scaled by the same factor)"
     )
     seeds: Count = Field(4, description="number n of reference seeds")
@@ -154,8 +165,8 @@ class Campaign(_WithSet):
 
     description: str = Field("", description="free text saying what the study shows")
     case: str = Field(description="base case directory, relative to the campaign file")
-    levels: Annotated[list[Annotated[int, Field(ge=2, le=2**31 - 1)]], Field(min_length=1)] = (
-        Field(description="mesh.nx of each level, increasing (2D: mesh.ny scaled alike)")
+    levels: Annotated[list[Cells], Field(min_length=1)] = Field(
+        description="mesh.nx of each level, increasing (2D: mesh.ny scaled alike)"
     )
     seeds: Count = Field(description="number n of seeds of every (rule, level)")
     first_seed: Seed = Field(
@@ -177,7 +188,7 @@ def seed_list(table: Campaign | Reference) -> list[int]:
 
 
 RULES = (
-    "`levels` increase strictly.",
+    "`levels` increase strictly; a rule's `levels` are some of them, increasing.",
     "Rule and metric names are unique, of letters, digits, `_`, `.` and `-`.",
     "`reference.nx` is an integer multiple of every level (exact conservative restriction).",
     "A metric gives exactly one of `field` and `series`; `time` is for fields only, and a"
@@ -271,6 +282,14 @@ def _check_consistency(campaign: Campaign, case_dir: Path) -> None:
                 )  # fmt: skip
             if name in names[:n]:
                 raise ConfigError("", f"{table}[{n}].name", f"{name!r} is used twice; be unique")
+    for n, rule in enumerate(campaign.rule):
+        own = rule.levels or levels
+        if any(nx not in levels for nx in own) or own != sorted(set(own)):
+            raise ConfigError(
+                "", f"rule[{n}].levels",
+                f"must be some of the campaign levels {toml_value(levels)}, increasing "
+                f"(got {toml_value(own)})",
+            )  # fmt: skip
     ref = campaign.reference
     for nx in levels:
         if ref.nx % nx:
@@ -301,7 +320,7 @@ def _check_consistency(campaign: Campaign, case_dir: Path) -> None:
                 "", "levels", f"nx = {nx} scales mesh.ny = {ny0} to a non-integer in 2D"
             )
     for key, rule in [*rules, ("reference", ref)]:
-        for nx in [ref.nx] if rule is ref else levels:
+        for nx in [ref.nx] if rule is ref else rule.levels or levels:
             seeds = seed_list(ref if rule is ref else campaign)
             # seeds only enter the random streams; one seed stands for all
             _load(case_dir, run_overrides(campaign, rule, nx, seeds[0], dim, nx0, ny0), key)
