@@ -115,9 +115,11 @@ that gives those numbers.
 
 A five-level study of the four named rules on `cases/evaporating-cloud-1d` (the file in a
 directory next to the case). The reference is sampled on a lattice, so its own parcel
-noise is far below that of any level; check the cost with `campaign plan` after a pilot
-(the `b3` rule multiplies the parcels per cell by 8 per level, so its finest level
-dominates).
+noise is far below that of any level. The `b3` rule multiplies the parcels per cell by 8
+per level, so it stops at 128 cells: on the 2-core development VM (about 2 us per
+parcel-step and 1 ms per step with two runs at a time) its 256-cell level alone would cost
+about 1600 s per seed, while the whole study below is estimated at about 1800 s of one
+core. Check the cost with `campaign plan` after a small pilot.
 
 ```toml
 description = "Parcel-scaling rules on the evaporating cloud"
@@ -151,6 +153,7 @@ rule = "target-order"
 order = 2.0
 n_ref = 16
 nx_ref = 16
+levels = [16, 32, 64, 128]
 
 [reference]
 nx = 512
