@@ -519,7 +519,8 @@ def parcels_workload(
     def step(state):
         kernel(gas.W, gas.thermo, S, scale, *grid_args, bc, 1.0, 1.0,
                state["x"], state["y"], state["u"], state["v"], state["d"], state["T"],
-               state["count"], state["status"], dt, fuel, carrier, codes, 0.0)  # fmt: skip
+               state["count"], state["status"], dt, fuel, carrier, codes, 0.0,
+               False, 0.0)  # fmt: skip
         wrap(state)
 
     baseline, unavailable = parcel_numpy_baseline()

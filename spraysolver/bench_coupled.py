@@ -177,7 +177,7 @@ def _standalone_parcels(sim, dt: float, steps: int) -> float:
         kernel(
             W, sim.gas.thermo, S, 1.0 / (sim.grid.cell_volume * dt), *sim.coupler._grid,
             sim.coupler._bc, *sim.coupler._h, p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status,
-            dt, spray.fuel_params, spray.carrier_params, spray.codes, spray.d2_rate, True,
+            dt, spray.fuel_params, spray.carrier_params, spray.codes, spray.d2_rate, True, 0.0,
         )  # fmt: skip
         times.append(time.perf_counter() - t0)
     return _median_spread(times)["median"]

@@ -46,7 +46,7 @@ def numba_step(gas, state, dt, grid_args, fuel, carrier, codes):
     kernel = parcel_step_kernel("linear", "linear")
     kernel(gas.W, gas.thermo, S, scale, *grid_args, bc, 1.0, 1.0,
            s["x"], s["y"], s["u"], s["v"], s["d"], s["T"], s["count"], s["status"],
-           dt, fuel.params, carrier.params, np.array(codes), 0.0)  # fmt: skip
+           dt, fuel.params, carrier.params, np.array(codes), 0.0, False, 0.0)  # fmt: skip
     return s, S
 
 

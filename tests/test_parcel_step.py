@@ -45,7 +45,8 @@ def run_fused(sim, state, dt, interpolation="linear", deposition="linear"):
     kernel = parcel_step_kernel(interpolation, deposition)
     kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, *grid_args, bc, 1.5, 1.5,
            state["x"], state["y"], state["u"], state["v"], state["d"], state["T"],
-           state["count"], state["status"], dt, FUEL.params, AIR.params, CODES, 0.0)  # fmt: skip
+           state["count"], state["status"], dt, FUEL.params, AIR.params, CODES, 0.0,
+           False, 0.0)  # fmt: skip
     return S
 
 
