@@ -26,6 +26,7 @@ import os
 import sys
 import time as wallclock
 from collections.abc import Callable, Iterator
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -152,11 +153,35 @@ def execute(
         for job in jobs:
             yield run_job(job)
     else:
-        context = multiprocessing.get_context("spawn")
+        yield from _pool(jobs, workers)
+
+
+POOL_ATTEMPTS = 3
+"""Times a run is submitted to a process pool whose worker died (killed by the OS or a
+user) before it is recorded as failed."""
+
+
+def _pool(jobs: list[Job], workers: int) -> Iterator[JobResult]:
+    """Run ``jobs`` on a ``spawn`` process pool. A worker that dies breaks the pool and
+    every run not finished in it: those runs go to a new pool, up to ``POOL_ATTEMPTS``
+    times each (a run that kills its worker every time is then recorded as failed, and
+    the others complete)."""
+    context = multiprocessing.get_context("spawn")
+    attempts = dict.fromkeys((job.label for job in jobs), 0)
+    pending = list(jobs)
+    while pending:
+        retry = []
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = {pool.submit(run_job, job): job for job in jobs}
+            futures = {pool.submit(run_job, job): job for job in pending}
             for future in cf.as_completed(futures):
-                yield _result(future, futures[future])
+                job = futures[future]
+                if isinstance(future.exception(), BrokenProcessPool):
+                    attempts[job.label] += 1
+                    if attempts[job.label] < POOL_ATTEMPTS:
+                        retry.append(job)
+                        continue
+                yield _result(future, job)
+        pending = retry
 
 
 def _result(future, job: Job) -> JobResult:
