@@ -1,0 +1,87 @@
+"""The paper's three regimes on a reduced campaign of the real coupled solver (``-m slow``).
+
+A reduced version of ``cases/campaigns/evaporating-cloud-1d`` (levels 16-128, 6 seeds, a
+lattice reference at 256 cells, 0.2 ms of the evaporating cloud): the observed order of
+the L2 error of ``Y_vapor`` per rule, from ``postprocess/convergence.py`` on the
+``campaign.nc`` the runner writes. Transient theory (DESIGN.md section 1): order
+``(1 + b)/2`` capped by the scheme's 2, and no convergence for a fixed total. The bands
+are the issue's; the full study (5 levels, 8 seeds) measured 0.44, 0.98, 1.86 and -0.06.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import xarray as xr
+
+from spraysolver.campaign.report import analysis_module
+from spraysolver.campaign.runner import run_campaign
+from spraysolver.campaign.schema import load_campaign
+
+CASE = Path(__file__).resolve().parents[1] / "cases" / "evaporating-cloud-1d"
+
+STUDY = f"""\
+case = "{CASE}"
+levels = [16, 32, 64, 128]
+seeds = 6
+set = {{ "time.end" = 2.0e-4, "output.interval" = 1.0e-4, "output.checkpoint_every" = 0 }}
+
+[[rule]]
+name = "fixed-total"
+rule = "fixed-total"
+n_ref = 1024
+nx_ref = 16
+
+[[rule]]
+name = "b0"
+rule = "fixed-per-cell"
+n_ref = 64
+nx_ref = 16
+
+[[rule]]
+name = "b1"
+rule = "power"
+exponent = 1.0
+n_ref = 64
+nx_ref = 16
+
+[[rule]]
+name = "b3"
+rule = "target-order"
+order = 2.0
+n_ref = 16
+nx_ref = 16
+levels = [16, 32, 64]
+
+[reference]
+nx = 256
+rule = "power"
+exponent = 1.0
+n_ref = 64
+nx_ref = 16
+seeds = 1
+sampling = "lattice"
+
+[[metric]]
+name = "Yv_L2"
+field = "Y_vapor"
+norm = "L2"
+"""
+
+
+@pytest.mark.slow
+def test_reduced_study_shows_the_three_regimes(tmp_path):
+    path = tmp_path / "campaign.toml"
+    path.write_text(STUDY)
+    campaign, case_dir = load_campaign(path)
+    results = run_campaign(campaign, case_dir, tmp_path / "out", STUDY, workers=2)
+    assert all(r.status == "completed" for r in results)
+    with xr.open_dataset(tmp_path / "out" / "campaign.nc") as ds:
+        orders = analysis_module().analyse(ds.load(), resamples=500)
+    order = orders["observed_order"].sel(metric="Yv_L2")
+    assert abs(float(order.sel(rule="b0")) - 0.5) <= 0.15
+    assert abs(float(order.sel(rule="b1")) - 1.0) <= 0.2
+    assert float(order.sel(rule="b3")) >= 1.6
+    # a fixed total: the error does not fall under refinement (order ~0, measured -0.06)
+    assert abs(float(order.sel(rule="fixed-total"))) <= 0.2
