@@ -834,14 +834,9 @@ def apply_overrides(
     return data
 
 
-def load_case(case_dir: str | os.PathLike, overrides: list[str] | None = None) -> Case:
-    """Read, override and validate ``CASE_DIR/case.toml``; raise ``ConfigError`` if refused."""
-    case_dir = Path(case_dir)
-    path = case_dir / CASE_FILE
-    if not case_dir.is_dir():
-        raise ConfigError(case_dir, "", f"not a directory; CASE_DIR must hold a {CASE_FILE}")
-    if not path.is_file():
-        raise ConfigError(path, "", f"missing; CASE_DIR must hold a {CASE_FILE}")
+def read_toml(path: Path) -> dict:
+    """The table of a TOML file; ``ConfigError`` (with the line's dotted key where it can
+    be found) if it cannot be read, is not UTF-8 or is not valid TOML."""
     try:
         data = path.read_bytes()
     except OSError as err:
@@ -855,10 +850,21 @@ def load_case(case_dir: str | os.PathLike, overrides: list[str] | None = None) -
             path, key, f"not UTF-8 text at line {line} ({err.reason}); save the file as UTF-8"
         ) from None
     try:
-        raw = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         key, message = _toml_error(text, str(err))
         raise ConfigError(path, key, message) from None
+
+
+def load_case(case_dir: str | os.PathLike, overrides: list[str] | None = None) -> Case:
+    """Read, override and validate ``CASE_DIR/case.toml``; raise ``ConfigError`` if refused."""
+    case_dir = Path(case_dir)
+    path = case_dir / CASE_FILE
+    if not case_dir.is_dir():
+        raise ConfigError(case_dir, "", f"not a directory; CASE_DIR must hold a {CASE_FILE}")
+    if not path.is_file():
+        raise ConfigError(path, "", f"missing; CASE_DIR must hold a {CASE_FILE}")
+    raw = read_toml(path)
     parsed = []
     try:
         parsed = [parse_override(o) for o in overrides or []]

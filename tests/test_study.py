@@ -10,72 +10,41 @@ are the issue's; the full study (5 levels, 8 seeds) measured 0.44, 0.98, 1.86 an
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pytest
+import tomli_w
 import xarray as xr
 
 from spraysolver.campaign.report import analysis_module
 from spraysolver.campaign.runner import run_campaign
 from spraysolver.campaign.schema import load_campaign
 
-CASE = Path(__file__).resolve().parents[1] / "cases" / "evaporating-cloud-1d"
+STUDY = Path(__file__).resolve().parents[1] / "cases" / "campaigns" / "evaporating-cloud-1d"
 
-STUDY = f"""\
-case = "{CASE}"
-levels = [16, 32, 64, 128]
-seeds = 6
-set = {{ "time.end" = 2.0e-4, "output.interval" = 1.0e-4, "output.checkpoint_every" = 0 }}
 
-[[rule]]
-name = "fixed-total"
-rule = "fixed-total"
-n_ref = 1024
-nx_ref = 16
-
-[[rule]]
-name = "b0"
-rule = "fixed-per-cell"
-n_ref = 64
-nx_ref = 16
-
-[[rule]]
-name = "b1"
-rule = "power"
-exponent = 1.0
-n_ref = 64
-nx_ref = 16
-
-[[rule]]
-name = "b3"
-rule = "target-order"
-order = 2.0
-n_ref = 16
-nx_ref = 16
-levels = [16, 32, 64]
-
-[reference]
-nx = 256
-rule = "power"
-exponent = 1.0
-n_ref = 64
-nx_ref = 16
-seeds = 1
-sampling = "lattice"
-
-[[metric]]
-name = "Yv_L2"
-field = "Y_vapor"
-norm = "L2"
-"""
+def reduced_study() -> dict:
+    """The shipped study with fewer levels (16-128, b = 3 to 64), 6 seeds and the
+    reference at 256 cells."""
+    raw = tomllib.loads((STUDY / "campaign.toml").read_text())
+    raw["case"] = str(STUDY / raw["case"])
+    raw["levels"], raw["seeds"] = [16, 32, 64, 128], 6
+    raw["set"]["output.interval"] = 1.0e-4
+    for rule in raw["rule"]:
+        if "levels" in rule:
+            rule["levels"] = [16, 32, 64]
+    raw["reference"]["nx"] = 256
+    raw["metric"] = [m for m in raw["metric"] if m["name"] == "Yv_L2"]
+    return raw
 
 
 @pytest.mark.slow
 def test_reduced_study_shows_the_three_regimes(tmp_path):
     path = tmp_path / "campaign.toml"
-    path.write_text(STUDY)
+    path.write_text(tomli_w.dumps(reduced_study()))
     campaign, case_dir = load_campaign(path)
-    results = run_campaign(campaign, case_dir, tmp_path / "out", STUDY, workers=2)
+    results = run_campaign(campaign, case_dir, tmp_path / "out", path.read_text(), workers=2)
     assert all(r.status == "completed" for r in results)
     with xr.open_dataset(tmp_path / "out" / "campaign.nc") as ds:
         orders = analysis_module().analyse(ds.load(), resamples=500)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -27,9 +26,8 @@ from spraysolver.config import (
     INT64_MAX,
     ConfigError,
     Finite,
-    _key_at,
-    _toml_error,
     load_case,
+    read_toml,
     toml_value,
     validate_model,
 )
@@ -213,21 +211,7 @@ def load_campaign(path: str | os.PathLike) -> tuple[Campaign, Path]:
         path = path / CAMPAIGN_FILE
     if not path.is_file():
         raise ConfigError(path, "", "missing; give a campaign file (TOML)")
-    try:
-        data = path.read_bytes()
-    except OSError as err:
-        raise ConfigError(path, "", f"cannot be read ({err.strerror or err})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        line = data.count(b"\n", 0, err.start) + 1
-        key = _key_at(data.decode("utf-8", errors="replace").split("\n"), line)
-        raise ConfigError(path, key, f"not UTF-8 text at line {line}; save it as UTF-8") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        key, message = _toml_error(text, str(err))
-        raise ConfigError(path, key, message) from None
+    raw = read_toml(path)
     _check_set_tables(raw, path)
     campaign = validate_model(raw, path, Campaign)
     case_dir = (path.parent / campaign.case).resolve()
