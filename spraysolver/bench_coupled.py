@@ -94,7 +94,6 @@ def coupled_workload(
     gas.advance = _timed("gas", gas.advance, timers)
     coupler._kernel = _timed("parcels", coupler._kernel, timers)
     spray.apply_boundaries = _timed("boundaries", spray.apply_boundaries, timers)
-    spray.remove_dead = _timed("boundaries", spray.remove_dead, timers)
     spray.inject = _timed("injection", spray.inject, timers)
     walls, parcel_steps = [], 0
     for _ in range(steps):

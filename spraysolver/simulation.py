@@ -126,7 +126,8 @@ class Simulation:
         self.dt_limits: dict[str, int] = {}
         """How many steps each time-step limit set (``acoustic``, ``fixed``, ``parcel-cfl``,
         ``lifetime``); the last, shortened step of an output interval counts as ``output``."""
-        self._last_good: tuple[np.ndarray, float] | None = None
+        self._good_U = self.gas.U.copy()  # the state at the start of the current step
+        self._good_time: float | None = None
         self._stop: _StopOnSignal | None = None
         self.spray = self.coupler = None
         if case.spray is not None:
@@ -198,11 +199,8 @@ class Simulation:
 
     def step(self, dt: float) -> None:
         """Advance every component by ``dt`` seconds."""
-        if self._last_good is None:
-            self._last_good = (self.gas.U.copy(), self.time)
-        else:
-            np.copyto(self._last_good[0], self.gas.U)
-            self._last_good = (self._last_good[0], self.time)
+        np.copyto(self._good_U, self.gas.U)
+        self._good_time = self.time
         if self.coupler is not None:
             self.coupler.step(self.spray, self.time, dt)
         else:
@@ -479,29 +477,26 @@ class Simulation:
         checkpoint.save(out_dir, self.case.to_toml(), state, done)
 
     def _dump_last_good(self, out_dir: Path) -> str:
-        """Write the gas state before the failing step to ``last_good.nc``; the text added
-        to the failure reason."""
-        if self._last_good is None:
+        """Write the gas state at the start of the failing step to ``last_good.nc``;
+        returns the text added to the failure reason."""
+        if self._good_time is None:
             return ""
-        bad_U = self.gas.U.copy()
-        good_U, good_time = self._last_good
-        np.copyto(self.gas.U, good_U)
+        g = self.grid
+        self.gas.U, self._good_U = self._good_U, self.gas.U  # fields() of the good state
         try:
-            g = self.grid
-            fields = self.fields() if self.spray is None else {
-                k: v for k, v in self.fields().items() if k not in ("liquid_mass_density",
-                                                                     "parcels_per_cell")
-            }  # fmt: skip
+            liquid = ("liquid_mass_density", "parcels_per_cell")
+            gas = {k: v for k, v in self.fields().items() if k not in liquid}
+            attributes = {**self.attributes(), "comment": "gas state at the start of the "
+                          "failing step (parcels: see the last checkpoint)"}  # fmt: skip
             dump = FieldWriter(
                 out_dir / LAST_GOOD_FILE, g.x_centres, g.y_centres if g.dim == 2 else None,
-                list(fields), [], {**self.attributes(), "comment": "gas state before the "
-                                  "failing step (parcels: see the last checkpoint)"},
-            )  # fmt: skip
-            dump.append(good_time, fields, {})
+                list(gas), [], attributes,
+            )
+            dump.append(self._good_time, gas, {})
         except OSError:
             return ""
         finally:
-            np.copyto(self.gas.U, bad_U)
+            self.gas.U, self._good_U = self._good_U, self.gas.U
         return f"; gas state before that step in {LAST_GOOD_FILE}"
 
     def _progress(self, t0: float) -> dict[str, object]:

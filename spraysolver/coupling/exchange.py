@@ -87,8 +87,7 @@ class Coupler:
         else:
             self.gas.advance(dt)
             self._parcels(spray, dt, midpoint=False)
-        spray.apply_boundaries(self.gas.grid)
-        spray.remove_dead()
+        spray.apply_boundaries(self.gas.grid)  # its compaction also drops the evaporated
 
     def _parcels(self, spray: Spray, dt: float, midpoint: bool) -> None:
         """The operator ``P(dt)``: parcel step, then ``U += S dt`` with two-way coupling."""

@@ -137,12 +137,10 @@ class Spray:
         return liquid_totals(p.d, p.T, p.u, p.v, p.count, self.fuel_params)
 
     def apply_boundaries(self, grid: Grid) -> None:
-        """Wrap, reflect, stick or remove parcels that left the box; tally the outflow."""
+        """Wrap, reflect, stick or remove parcels that left the box, tallying the outflow,
+        and drop fully evaporated parcels (their mass is already in the gas): one
+        compaction pass (``Parcels.compact``) removes both."""
         self.parcels.apply_boundaries(grid, self.sides, self.densities())
-
-    def remove_dead(self) -> None:
-        """Drop fully evaporated parcels (their mass is already in the gas)."""
-        self.parcels.remove_dead(self.densities())
 
     def masses(self) -> np.ndarray:
         """Liquid mass of every parcel (kg, per unit depth / area)."""
