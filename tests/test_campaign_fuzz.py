@@ -3,7 +3,6 @@ loads or is refused with one printable ``ConfigError`` line naming the file."""
 
 from __future__ import annotations
 
-import copy
 import os
 import tomllib
 
@@ -11,7 +10,7 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_campaign import CAMPAIGN
-from test_config import _locations, _tables, mutation
+from test_config import mutated, mutation
 
 from spraysolver.campaign.schema import load_campaign
 from spraysolver.config import ConfigError
@@ -26,20 +25,7 @@ BASE = tomllib.loads(CAMPAIGN)
 )
 @given(mutations=st.lists(mutation, min_size=1, max_size=3))
 def test_mutated_campaigns_load_or_raise_one_line(tmp_path, mutations):
-    raw = copy.deepcopy(BASE)
-    for op, pick, name, value in mutations:
-        if op == "add":
-            tables = list(_tables(raw))
-            tables[pick % len(tables)][name] = value
-            continue
-        spots = list(_locations(raw))
-        if not spots:
-            continue
-        container, key = spots[pick % len(spots)]
-        if op == "set":
-            container[key] = value
-        else:
-            del container[key]
+    raw = mutated(BASE, mutations)
     path = tmp_path / "campaign.toml"
     try:
         path.write_text(tomli_w.dumps(raw), encoding="utf-8")

@@ -337,6 +337,26 @@ def _tables(node):
             yield from _tables(value)
 
 
+def mutated(base: dict, mutations: list[tuple]) -> dict:
+    """A copy of ``base`` with each ``mutation`` applied: set or delete the value at some
+    place, or add a key to some table."""
+    raw = copy.deepcopy(base)
+    for op, pick, name, value in mutations:
+        if op == "add":
+            tables = list(_tables(raw))
+            tables[pick % len(tables)][name] = value
+            continue
+        spots = list(_locations(raw))
+        if not spots:
+            continue
+        container, key = spots[pick % len(spots)]
+        if op == "set":
+            container[key] = value
+        else:
+            del container[key]
+    return raw
+
+
 mutation = st.tuples(
     st.sampled_from(["set", "delete", "add"]),
     st.integers(min_value=0),
@@ -355,20 +375,7 @@ mutation = st.tuples(
     mutations=st.lists(mutation, min_size=1, max_size=4),
 )
 def test_mutated_cases_validate_or_raise_config_error(base, mutations):
-    raw = copy.deepcopy(base)
-    for op, pick, name, value in mutations:
-        if op == "add":
-            tables = list(_tables(raw))
-            tables[pick % len(tables)][name] = value
-            continue
-        spots = list(_locations(raw))
-        if not spots:
-            continue
-        container, key = spots[pick % len(spots)]
-        if op == "set":
-            container[key] = value
-        else:
-            del container[key]
+    raw = mutated(base, mutations)
     try:
         case = validate_case(raw, "fuzz/case.toml")
     except ConfigError as err:
