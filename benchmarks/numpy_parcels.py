@@ -28,7 +28,8 @@ The scheme (all of it as in ``spraysolver.coupling`` and ``spraysolver.spray.dro
     2. ``droplet_step``: the two-stage exponential midpoint integrator of
        ``spraysolver/spray/droplet.py``, mirrored formula by formula (same operations in the
        same order): film properties by the 1/3 rule, Sutherland viscosity, Fuller
-       diffusivity, Antoine or Clausius-Clapeyron ``p_sat``, Raoult's law with the ``X_MAX``
+       diffusivity (as ``rho D``, in which the pressure cancels), Antoine or
+       Clausius-Clapeyron ``p_sat``, Raoult's law with the ``X_MAX``
        cap, ``B_M`` clipped at 0, ``Sh0``/``Nu0`` of Ranz-Marshall, the Spalding blowing
        factor, the linearised heat balance ``T_eq = T + F/G`` with
        ``G = max(A - (T_g - T) A' + L M' + M L', A)`` and the ``T_stop`` guard below the
@@ -108,7 +109,7 @@ streaming through memory (about 1.6x faster than whole arrays of 1e6 parcels).""
 
 def density_exponent(T, fuel):
     """``e = (1 - T/C)^D`` of DIPPR-105, ``rho_l = A B^-(1 + e)``."""
-    return np.maximum(1.0 - T / fuel[RHO_C], 0.0) ** fuel[RHO_D]
+    return np.maximum(1.0 - T * (1.0 / fuel[RHO_C]), 0.0) ** fuel[RHO_D]
 
 
 def density_from_exponent(e, fuel):
@@ -124,7 +125,7 @@ def liquid_heat_capacity(T, fuel):
 
 def latent_heat(T, fuel):
     """L(T), Watson's relation, 0 at and above T_crit."""
-    ratio = np.maximum(fuel[T_CRIT] - T, 0.0) / (fuel[T_CRIT] - fuel[T_L_REF])
+    ratio = np.maximum(fuel[T_CRIT] - T, 0.0) * (1.0 / (fuel[T_CRIT] - fuel[T_L_REF]))
     return fuel[L_REF] * ratio ** fuel[WATSON_N]
 
 
@@ -154,14 +155,17 @@ def carrier_viscosity(T, carrier):
     """Sutherland's law."""
     T0 = carrier[C_T_MU]
     S = carrier[C_SUTH]
-    return carrier[C_MU_REF] * (T / T0) * np.sqrt(T / T0) * (T0 + S) / (T + S)
+    coefficient = carrier[C_MU_REF] * (T0 + S) / (T0 * math.sqrt(T0))
+    return coefficient * T * np.sqrt(T) / (T + S)
 
 
-def binary_diffusivity(T, p, fuel, carrier):
-    """Fuller, Schettler & Giddings (1966)."""
+def film_density_diffusivity(T, Y, fuel, carrier):
+    """rho D of the film: ideal-gas density times Fuller, Schettler & Giddings (1966)."""
     M_vc = 2.0e3 / (1.0 / fuel[W_V] + 1.0 / carrier[C_W])
     s = fuel[CBRT_DIFF_VOLUME] + carrier[C_CBRT_DIFF_VOLUME]
-    return 1.43e-2 * T**1.75 / (p * math.sqrt(M_vc) * s * s)
+    coefficient = 1.43e-2 / (R_UNIVERSAL * math.sqrt(M_vc) * s * s)
+    inv_W = (1.0 - Y) * (1.0 / carrier[C_W]) + Y * (1.0 / fuel[W_V])
+    return coefficient * np.sqrt(T * np.sqrt(T)) / inv_W
 
 
 # --- droplet models and integrator (``spraysolver.spray.droplet``), elementwise -----------
@@ -175,25 +179,25 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier):
     dX = np.where(below, X * saturation_slope(T, fuel), 0.0)
     X = np.where(below, X, X_MAX)
     a = X * Wv
-    den = a + (1.0 - X) * Wc
-    Ys = a / den
-    dYs = Wv * Wc * dX / (den * den)
-    T_f = T + (T_g - T) / 3.0
-    Y_f = Ys + (Y_g - Ys) / 3.0
+    inv_den = 1.0 / (a + (1.0 - X) * Wc)
+    Ys = a * inv_den
+    dYs = Wv * Wc * dX * inv_den * inv_den
+    T_f = T + (T_g - T) * (1.0 / 3.0)
+    Y_f = Ys + (Y_g - Ys) * (1.0 / 3.0)
     mu = carrier_viscosity(T_f, carrier)
     cp_f = (1.0 - Y_f) * carrier[C_CP] + Y_f * fuel[CP_V]
-    k = mu * cp_f / carrier[C_PR]
+    k = mu * cp_f * (1.0 / carrier[C_PR])
     Re = rho_g * slip * d / mu
     sqrt_re = np.sqrt(Re)
-    rho_f = p / (R_UNIVERSAL * ((1.0 - Y_f) / Wc + Y_f / Wv) * T_f)
-    D = binary_diffusivity(T_f, p, fuel, carrier)
-    Sc = mu / (rho_f * D)
+    rho_D = film_density_diffusivity(T_f, Y_f, fuel, carrier)
+    Sc = mu / rho_D
     Sh = 2.0 + 0.6 * sqrt_re * Sc ** (1.0 / 3.0)
-    B_M = (Ys - Y_g) / (1.0 - Ys)
+    inv_1m_Ys = 1.0 / (1.0 - Ys)
+    B_M = (Ys - Y_g) * inv_1m_Ys
     evaporating = B_M > 0.0
-    rho_D_Sh = rho_f * D * Sh
+    rho_D_Sh = rho_D * Sh
     M = np.where(evaporating, rho_D_Sh * np.log1p(np.maximum(B_M, 0.0)), 0.0)
-    dM = np.where(evaporating, rho_D_Sh * dYs / (1.0 - Ys), 0.0)
+    dM = np.where(evaporating, rho_D_Sh * dYs * inv_1m_Ys, 0.0)
     Nu0 = 2.0 + 0.6 * sqrt_re * carrier[C_CBRT_PR]
     b, db = blowing_factor(fuel[CP_V] * M / (k * Nu0))
     A = k * Nu0 * b
@@ -204,11 +208,12 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier):
 def blowing_factor(beta):
     """``(b, db/dbeta)`` of ``b = beta / (exp(beta) - 1)`` (series below 1e-4)."""
     B_T = np.expm1(beta)
-    b = beta / B_T
+    inv_B_T = 1.0 / B_T
+    b = beta * inv_B_T
     small = beta < 1e-4
     return (
         np.where(small, 1.0 - 0.5 * beta, b),
-        np.where(small, beta / 6.0 - 0.5, (1.0 - b * (1.0 + B_T)) / B_T),
+        np.where(small, beta / 6.0 - 0.5, (1.0 - b * (1.0 + B_T)) * inv_B_T),
     )
 
 
@@ -220,7 +225,7 @@ def droplet_rates(u, v, d, T, m, rho_l, L, w, T_stop, rho_g, u_g, v_g, T_g, p, Y
     A, M, mu, dA, dM = transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier)
     alive = d > 0.0
     Re = rho_g * slip * d / mu
-    f = np.where(Re < 1000.0, 1.0 + 0.15 * Re**0.687, 0.44 * Re / 24.0)
+    f = np.where(Re < 1000.0, 1.0 + 0.15 * Re**0.687, Re * (0.44 / 24.0))
     lam_u = np.where(alive, f * 18.0 * mu / (rho_l * d * d), np.inf)
     dL = np.where(L > 0.0, -fuel[WATSON_N] * L / (fuel[T_CRIT] - T), 0.0)
     F = A * (T_g - T) - M * L
@@ -253,7 +258,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier):
     u_h = u + (u_g - u) * c
     v_h = v + (v_g - v) * c
     T_h = T + (T_eq - T) * -np.expm1(-lam_T * h)
-    q_h = np.exp((density_exponent(T_h, fuel) - e_n) * fuel[LN_RHO_B] / 3.0)
+    q_h = np.exp((density_exponent(T_h, fuel) - e_n) * (fuel[LN_RHO_B] / 3.0))
     rho_h = rho_n / (q_h * q_h * q_h)
     L_h = latent_heat(T_h, fuel)
     zeta_h = np.maximum(1.0 - h * S, 0.0)
@@ -272,7 +277,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier):
     T_new = T + (T_eq - T) * c
     one_minus_phi = np.where(x > 1e-3, 1.0 - c / x, x * (0.5 - x / 6.0))
     loss = dt * S + dS * (T + (T_eq - T) * one_minus_phi - T_h) * dt
-    q_new = np.exp((density_exponent(T_new, fuel) - e_n) * fuel[LN_RHO_B] / 3.0)
+    q_new = np.exp((density_exponent(T_new, fuel) - e_n) * (fuel[LN_RHO_B] / 3.0))
     r = np.minimum(1.0 - np.maximum(loss, 0.0), 1.0)
     remains = r > 1e-14
     sqrt_r = np.sqrt(np.maximum(r, 0.0))

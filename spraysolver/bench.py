@@ -503,10 +503,9 @@ def parcels_workload(
     from spraysolver.spray.parcels import Parcels
 
     gas, state0, dt = parcel_case(nx, ny, n_parcels)
-    kernel = parcel_step_kernel("linear", "linear")
+    kernel = parcel_step_kernel("linear", "linear", resolve_models(*PARCEL_MODELS))
     grid_args = grid_arguments(gas.grid)
     bc = boundary_codes(dict.fromkeys(SIDES, "periodic"))
-    codes = np.array(resolve_models(*PARCEL_MODELS))
     fuel, carrier = FUELS["n-heptane"].params, AIR.params
     S = np.zeros_like(gas.source)
     scale = 1.0 / (gas.grid.cell_volume * dt)
@@ -519,7 +518,7 @@ def parcels_workload(
     def step(state):
         kernel(gas.W, gas.thermo, S, scale, *grid_args, bc, 1.0, 1.0,
                state["x"], state["y"], state["u"], state["v"], state["d"], state["T"],
-               state["count"], state["status"], dt, fuel, carrier, codes, 0.0,
+               state["count"], state["status"], dt, fuel, carrier, 0.0,
                False, 0.0)  # fmt: skip
         wrap(state)
 
@@ -596,6 +595,7 @@ def parcels_workload(
 
 
 # --- registry and entry point ---------------------------------------------------------------
+
 
 def coupled_workload(**sizes: int) -> Iterator[Result]:
     """The coupled step of spray-jet-2d (``spraysolver.bench_coupled``)."""

@@ -166,7 +166,7 @@ def _standalone_parcels(sim, dt: float, steps: int) -> float:
     from spraysolver.coupling.parcel_step import parcel_step_kernel
 
     c, spray = sim.case.coupling, sim.spray
-    kernel = parcel_step_kernel(c.interpolation, c.deposition)
+    kernel = parcel_step_kernel(c.interpolation, c.deposition, spray.codes)
     W = sim.gas.update_primitives()
     S = np.zeros_like(sim.gas.U)
     times = []
@@ -176,7 +176,7 @@ def _standalone_parcels(sim, dt: float, steps: int) -> float:
         kernel(
             W, sim.gas.thermo, S, 1.0 / (sim.grid.cell_volume * dt), *sim.coupler._grid,
             sim.coupler._bc, *sim.coupler._h, p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status,
-            dt, spray.fuel_params, spray.carrier_params, spray.codes, spray.d2_rate, True, 0.0,
+            dt, spray.fuel_params, spray.carrier_params, spray.d2_rate, True, 0.0,
         )  # fmt: skip
         times.append(time.perf_counter() - t0)
     return _median_spread(times)["median"]

@@ -273,10 +273,9 @@ def test_params_tuples_hold_every_slot_and_wrong_arrays_are_refused():
     length (which it would read out of bounds) are refused."""
     from spraysolver.spray.droplet import as_tuples
 
-    fp, codes = FUELS["n-heptane"].params, np.array(resolve_models(*MODELS_AS))
-    fuel_t, carrier_t, codes_t = as_tuples.py_func(fp, CARRIER, codes)
+    fp, codes = FUELS["n-heptane"].params, resolve_models(*MODELS_AS)
+    fuel_t, carrier_t = as_tuples.py_func(fp, CARRIER)
     assert np.array_equal(fuel_t, fp) and np.array_equal(carrier_t, CARRIER)
-    assert codes_t == tuple(codes)
     g = gas()
     one = (np.array([x]) for x in (1.0, 0.0, 30e-6, 300.0, 1.0))
     with pytest.raises(ValueError, match="Fuel.params"):

@@ -43,10 +43,10 @@ def numba_step(gas, state, dt, grid_args, fuel, carrier, codes):
     S = np.zeros_like(gas.source)
     scale = 1.0 / (gas.grid.cell_volume * dt)
     bc = boundary_codes(dict.fromkeys(bench.SIDES, "periodic"))
-    kernel = parcel_step_kernel("linear", "linear")
+    kernel = parcel_step_kernel("linear", "linear", codes)
     kernel(gas.W, gas.thermo, S, scale, *grid_args, bc, 1.0, 1.0,
            s["x"], s["y"], s["u"], s["v"], s["d"], s["T"], s["count"], s["status"],
-           dt, fuel.params, carrier.params, np.array(codes), 0.0, False, 0.0)  # fmt: skip
+           dt, fuel.params, carrier.params, 0.0, False, 0.0)  # fmt: skip
     return s, S
 
 

@@ -16,7 +16,7 @@ from spraysolver.spray.fuels import AIR, FUELS, liquid_density, liquid_enthalpy
 from spraysolver.spray.parcels import ALIVE, DEAD
 
 FUEL = FUELS["n-heptane"]
-CODES = np.array(resolve_models("schiller-naumann", "ranz-marshall", "spalding"))
+CODES = resolve_models("schiller-naumann", "ranz-marshall", "spalding")
 
 
 def hot_wave(nx: int = 16, ny: int = 12) -> Simulation:
@@ -42,10 +42,10 @@ def run_fused(sim, state, dt, interpolation="linear", deposition="linear"):
     S = np.zeros_like(sim.gas.source)
     bc = boundary_codes({s: "periodic" for s in ("x_low", "x_high", "y_low", "y_high")})
     inv_volume_dt = 1.0 / (sim.grid.cell_volume * dt)
-    kernel = parcel_step_kernel(interpolation, deposition)
+    kernel = parcel_step_kernel(interpolation, deposition, CODES)
     kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, *grid_args, bc, 1.5, 1.5,
            state["x"], state["y"], state["u"], state["v"], state["d"], state["T"],
-           state["count"], state["status"], dt, FUEL.params, AIR.params, CODES, 0.0,
+           state["count"], state["status"], dt, FUEL.params, AIR.params, 0.0,
            False, 0.0)  # fmt: skip
     return S
 

@@ -64,7 +64,8 @@ class Coupler:
         self.gas = gas
         self.splitting = splitting
         self.two_way = two_way
-        self._kernel = parcel_step_kernel(interpolation, deposition)
+        self._schemes = (interpolation, deposition)
+        self._kernel = None
         self._grid = grid_arguments(grid)
         self._bc = boundary_codes(gas_kinds)
         self._h = bandwidth_cells(bandwidth, bandwidth_unit, grid.dx, grid.dy)
@@ -100,10 +101,12 @@ class Coupler:
             W = gas.update_primitives()
         S.fill(0.0)
         p = spray.parcels
+        if self._kernel is None:  # bound at the first step: the model codes are the spray's
+            self._kernel = parcel_step_kernel(*self._schemes, spray.codes)
         self.lifetime = self._kernel(
             W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), *self._grid, self._bc,
             *self._h, p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status, dt, spray.fuel_params,
-            spray.carrier_params, spray.codes, spray.d2_rate, midpoint, self.lifetime_floor,
+            spray.carrier_params, spray.d2_rate, midpoint, self.lifetime_floor,
         )  # fmt: skip
         if self.two_way:
             np.multiply(S, dt, out=self._U_mid)

@@ -26,91 +26,175 @@ marked ``DEAD`` (``Parcels.compact`` removes it). Every deposition kernel conser
 is given, so the gas receives exactly what the parcels lose: summed over cells,
 ``S V dt`` equals the parcel exchanges to round-off.
 
-One kernel serves every (interpolation, deposition) pair, the codes being arguments: the
-compilation (the droplet models inlined make it long) is paid once, not once per pair.
+The pass runs over blocks of ``BLOCK`` parcels, in three loops per block, so that the
+expensive middle one runs in SIMD registers:
+
+* ``sample_gas`` (steps 1): the stencils and the gathers, with their data-dependent
+  addresses, one parcel at a time, into small block arrays (they stay in the L1 cache);
+* ``spray.droplet.step_droplets`` (step 2) over the block: the same operations for every
+  parcel, 8 parcels per AVX-512 instruction;
+* ``deposit_and_move`` (steps 3-4): the scatters, whose targets may collide, one parcel at a
+  time.
+
+The interpolation and deposition codes are run-time arguments (their per-parcel branch is
+the same for every parcel: predicted, and negligible next to the droplet step); the model
+codes are compile-time constants (see ``spray.droplet.step_droplets``).
 """
 
 from __future__ import annotations
 
-from functools import partial
+from functools import cache, partial
 
 import numpy as np
 
 from spraysolver.coupling.deposition import DEPOSITIONS, PERIODIC, deposit_parcel
 from spraysolver.coupling.interpolation import INTERPOLATIONS, gather, stencil
 from spraysolver.jit import kernel
-from spraysolver.spray.droplet import droplet_step
+from spraysolver.spray.droplet import N_EXCHANGE, as_tuples, step_droplets
 from spraysolver.spray.parcels import ALIVE, DEAD
 
+BLOCK = 256
+"""Parcels per block: the block arrays (``N_GAS + N_SAVED + N_EXCHANGE`` rows, 34 KiB)
+fit in a 48 KiB L1 data cache, and the block is long enough for the per-block overheads to
+vanish next to 256 droplet steps."""
+N_GAS = 6
+"""Rows of the sampled gas: rho (kg m-3), u, v (m s-1), T (K), p (Pa), Y (1)."""
+N_SAVED = 7
+"""Rows kept for the scatter: sampling position px, py (m), the state at t_n (u, v, d,
+T), and 1.0 for a parcel that is stepped (``ALIVE`` and d > 0), else 0.0."""
 
-def parcel_step_kernel(interpolation: str, deposition: str):
-    """The fused parcel step for one interpolation and one deposition kernel: ``parcel_step``
-    with their codes bound (one compiled kernel serves every pair; the per-parcel branch on
-    the codes is the same for every parcel, so it is predicted and costs nothing next to the
-    droplet step)."""
-    return partial(parcel_step, INTERPOLATIONS[interpolation], DEPOSITIONS[deposition])
+
+def parcel_step_kernel(interpolation: str, deposition: str, codes: tuple[int, int, int]):
+    """The parcel step (``parcel_step`` of ``_parcel_step_for``, without its ``method,
+    kind`` arguments) for one interpolation, one deposition kernel and the droplet model
+    codes (``spray.droplet.resolve_models``)."""
+    method, kind = INTERPOLATIONS[interpolation], DEPOSITIONS[deposition]
+    return partial(_parcel_step_for(*(int(code) for code in codes)), method, kind)
+
+
+@cache
+def _parcel_step_for(drag: int, heat: int, evaporation: int):
+    """``parcel_step`` compiled for one combination of droplet models: their codes are
+    constants in it (as in ``spray.droplet.droplet_kernel``), the interpolation and
+    deposition codes arguments."""
+    codes = (drag, heat, evaporation)
+
+    @kernel
+    def parcel_step(
+        method, kind, W, thermo, S, inv_volume_dt,
+        x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy,
+        x, y, u, v, d, T, count, status,
+        dt, fuel, carrier, d2_rate, midpoint, lifetime_floor,
+    ):  # fmt: skip
+        """Advance every ``ALIVE`` parcel by ``dt`` (s) and add its exchanges to ``S``.
+
+        ``method``, ``kind``: ``INTERPOLATIONS`` and ``DEPOSITIONS`` codes;
+        ``W`` (5, rows, cols) gas primitives with ghosts; ``thermo`` the mixture constants
+        ``[R_c, cv_c, R_v, cv_v]``; ``S`` (5, rows, cols) source rates (added to, not
+        overwritten); ``inv_volume_dt = 1/(V dt)`` (m-3 s-1); grid arguments as
+        ``coupling.interpolation.grid_arguments``; ``bc`` deposition boundary codes;
+        ``hx, hy`` Epanechnikov half-widths (cells). Parcel arrays are updated in place.
+
+        Returns the shortest remaining droplet lifetime (s) extrapolated with the d2-law
+        from this step, ``dt d_new^2 / (d_n^2 - d_new^2)``, over the shrinking droplets whose
+        lifetime is at least ``lifetime_floor`` (s; ``inf`` if there are none). Droplets
+        about to vanish are left out so that a step limit built on it cannot shrink the
+        step without bound as they vanish.
+        """
+        fuel, carrier = as_tuples(fuel, carrier)
+        gas = np.empty((N_GAS, BLOCK))
+        saved = np.empty((N_SAVED, BLOCK))
+        exchange = np.empty((N_EXCHANGE, BLOCK))
+        lifetime = np.inf
+        for start in range(0, x.shape[0], BLOCK):
+            stop = min(start + BLOCK, x.shape[0])
+            sample_gas(method, W, thermo, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc,
+                       x, y, u, v, d, T, status, start, stop, dt, midpoint, gas, saved)  # fmt: skip
+            step_droplets(
+                u[start:stop], v[start:stop], d[start:stop], T[start:stop], count[start:stop],
+                gas[0], gas[1], gas[2], gas[3], gas[4], gas[5], dt, fuel, carrier, codes,
+                d2_rate, exchange,
+            )  # fmt: skip
+            shortest = deposit_and_move(kind, S, inv_volume_dt, x0, y0, inv_dx, inv_dy, gx, gy,
+                                        nx, ny, bc, hx, hy, x, y, u, v, d, T, status, start,
+                                        stop, dt, saved, exchange, lifetime_floor)  # fmt: skip
+            lifetime = min(lifetime, shortest)
+        return lifetime
+
+    return parcel_step
 
 
 @kernel
-def parcel_step(
-    method, kind, W, thermo, S, inv_volume_dt,
-    x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy,
-    x, y, u, v, d, T, count, status,
-    dt, fuel, carrier, codes, d2_rate, midpoint, lifetime_floor,
+def sample_gas(
+    method, W, thermo, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc,
+    x, y, u, v, d, T, status, start, stop, dt, midpoint, gas, saved,
 ):  # fmt: skip
-    """Advance every ``ALIVE`` parcel by ``dt`` (s) and add its exchanges to ``S``.
-
-    ``method``, ``kind``: ``INTERPOLATIONS`` and ``DEPOSITIONS`` codes;
-    ``W`` (5, rows, cols) gas primitives with ghosts; ``thermo`` the mixture constants
-    ``[R_c, cv_c, R_v, cv_v]``; ``S`` (5, rows, cols) source rates (added to, not
-    overwritten); ``inv_volume_dt = 1/(V dt)`` (m-3 s-1); grid arguments as
-    ``coupling.interpolation.grid_arguments``; ``bc`` deposition boundary codes;
-    ``hx, hy`` Epanechnikov half-widths (cells). Parcel arrays are updated in place.
-
-    Returns the shortest remaining droplet lifetime (s) extrapolated with the d2-law
-    from this step, ``dt d_new^2 / (d_n^2 - d_new^2)``, over the shrinking droplets whose
-    lifetime is at least ``lifetime_floor`` (s; ``inf`` if there are none). Droplets
-    about to vanish are left out so that a step limit built on it cannot shrink the
-    step without bound as they vanish.
-    """
+    """Step 1 for parcels ``start:stop``: the gas at each sampling position into ``gas``
+    (``N_GAS`` rows; block index ``p - start``), the position and the state at t_n into
+    ``saved``. A parcel that is not stepped gets the gas of the first interior cell (its
+    droplet step is computed with it and discarded)."""
     two_d = inv_dy != 0.0
     x_wrap = bc[0] == PERIODIC
     y_wrap = two_d and bc[2] == PERIODIC
     length_x = nx / inv_dx
     length_y = ny / inv_dy if two_d else 0.0
-    lifetime = np.inf
-    for p in range(x.shape[0]):
-        if status[p] != ALIVE or not d[p] > 0.0:
-            continue
-        x_n, y_n = x[p], y[p]
-        px, py = x_n, y_n
-        if midpoint:
-            px = wrap(x_n + 0.5 * dt * u[p], x0, length_x, x_wrap)
-            if two_d:
-                py = wrap(y_n + 0.5 * dt * v[p], y0, length_y, y_wrap)
-        j0, j1, i0, i1, wy, wx = stencil(method, px, py, x0, y0, inv_dx, inv_dy, gx, gy,
-                                         nx, ny)  # fmt: skip
+    R_c, R_v = thermo[0], thermo[2]
+    for p in range(start, stop):
+        b = p - start
+        live = status[p] == ALIVE and d[p] > 0.0
+        px, py = x[p], y[p]
+        j0, j1, i0, i1, wy, wx = gy, gy, gx, gx, 0.0, 0.0
+        if live:
+            if midpoint:
+                px = wrap(px + 0.5 * dt * u[p], x0, length_x, x_wrap)
+                if two_d:
+                    py = wrap(py + 0.5 * dt * v[p], y0, length_y, y_wrap)
+            j0, j1, i0, i1, wy, wx = stencil(method, px, py, x0, y0, inv_dx, inv_dy, gx, gy,
+                                             nx, ny)  # fmt: skip
         rho_g = gather(W[0], j0, j1, i0, i1, wy, wx)
-        u_g = gather(W[1], j0, j1, i0, i1, wy, wx)
-        v_g = gather(W[2], j0, j1, i0, i1, wy, wx)
         p_g = gather(W[3], j0, j1, i0, i1, wy, wx)
         Y_g = gather(W[4], j0, j1, i0, i1, wy, wx)
-        T_g = p_g / (rho_g * ((1.0 - Y_g) * thermo[0] + Y_g * thermo[2]))
-        u_n, v_n, d_n = u[p], v[p], d[p]
-        res = droplet_step(u_n, v_n, d_n, T[p], rho_g, u_g, v_g, T_g, p_g, Y_g, dt,
-                           fuel, carrier, codes, d2_rate)  # fmt: skip
-        n = count[p]
-        mass = n * res[4] * inv_volume_dt
-        amounts = (mass, n * res[5] * inv_volume_dt, n * res[6] * inv_volume_dt,
-                   n * res[7] * inv_volume_dt, mass)  # fmt: skip
+        gas[0, b] = rho_g
+        gas[1, b] = gather(W[1], j0, j1, i0, i1, wy, wx)
+        gas[2, b] = gather(W[2], j0, j1, i0, i1, wy, wx)
+        gas[3, b] = p_g / (rho_g * ((1.0 - Y_g) * R_c + Y_g * R_v))
+        gas[4, b] = p_g
+        gas[5, b] = Y_g
+        saved[0, b] = px
+        saved[1, b] = py
+        saved[2, b] = u[p]
+        saved[3, b] = v[p]
+        saved[4, b] = d[p]
+        saved[5, b] = T[p]
+        saved[6, b] = 1.0 if live else 0.0
+
+
+@kernel
+def deposit_and_move(
+    kind, S, inv_volume_dt, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy,
+    x, y, u, v, d, T, status, start, stop, dt, saved, exchange, lifetime_floor,
+):  # fmt: skip
+    """Steps 3-4 for parcels ``start:stop`` after their droplet step: deposit each stepped
+    parcel's exchanges (``exchange``, per parcel) at its sampling position, move it, mark
+    it ``DEAD`` if it evaporated; put back the t_n state of the parcels not stepped.
+    Returns the shortest remaining lifetime (``parcel_step``)."""
+    two_d = inv_dy != 0.0
+    lifetime = np.inf
+    for p in range(start, stop):
+        b = p - start
+        if saved[6, b] == 0.0:
+            u[p], v[p], d[p], T[p] = saved[2, b], saved[3, b], saved[4, b], saved[5, b]
+            continue
+        mass = exchange[0, b] * inv_volume_dt
+        amounts = (mass, exchange[1, b] * inv_volume_dt, exchange[2, b] * inv_volume_dt,
+                   exchange[3, b] * inv_volume_dt, mass)  # fmt: skip
         # components rho, rho u, rho v, rho E, rho Y; the weights are computed once
-        deposit_parcel(kind, S, amounts, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny,
-                       bc, hx, hy)  # fmt: skip
-        u[p], v[p], d[p], T[p] = res[0], res[1], res[2], res[3]
-        x[p] = x_n + 0.5 * (u_n + res[0]) * dt
+        deposit_parcel(kind, S, amounts, saved[0, b], saved[1, b], x0, y0, inv_dx, inv_dy,
+                       gx, gy, nx, ny, bc, hx, hy)  # fmt: skip
+        x[p] += 0.5 * (saved[2, b] + u[p]) * dt
         if two_d:
-            y[p] = y_n + 0.5 * (v_n + res[1]) * dt
-        d_new = res[2]
+            y[p] += 0.5 * (saved[3, b] + v[p]) * dt
+        d_n, d_new = saved[4, b], d[p]
         if not d_new > 0.0:
             status[p] = DEAD
         elif d_new < d_n:
@@ -118,7 +202,6 @@ def parcel_step(
             if remaining >= lifetime_floor:
                 lifetime = min(lifetime, remaining)
     return lifetime
-
 
 
 @kernel(inline="always")

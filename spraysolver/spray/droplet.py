@@ -101,11 +101,12 @@ through ``exchange[3]``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
-from spraysolver.gas.thermo import R_UNIVERSAL
+from spraysolver import vecmath
 from spraysolver.jit import kernel
 from spraysolver.spray.fuels import (
     C_CBRT_PR,
@@ -119,10 +120,10 @@ from spraysolver.spray.fuels import (
     T_CRIT,
     W_V,
     WATSON_N,
-    binary_diffusivity,
     carrier_viscosity,
     density_exponent,
     density_from_exponent,
+    film_density_diffusivity,
     latent_heat,
     liquid_density,
     liquid_heat_capacity,
@@ -176,8 +177,8 @@ def drag_factor(kind: int, Re: float) -> float:
         return 1.0
     if kind == 2:
         if Re < 1000.0:
-            return 1.0 + 0.15 * Re**0.687
-        return 0.44 * Re / 24.0
+            return 1.0 + 0.15 * vecmath.pow(Re, 0.687)
+        return Re * (0.44 / 24.0)
     return 0.0
 
 
@@ -187,7 +188,7 @@ def film_correction(B: float, ln1p_B: float) -> float:
     ``ln1p_B = ln(1 + B)``."""
     if B < 1e-8:
         return 1.0 + 0.2 * B
-    return math.exp(0.7 * ln1p_B) * ln1p_B / B
+    return vecmath.exp(0.7 * ln1p_B) * ln1p_B / B
 
 
 @kernel(inline="always")
@@ -196,9 +197,10 @@ def blowing_factor(beta: float) -> tuple[float, float, float]:
     ``beta = ln(1 + B_T)`` (``b -> 1``, ``db/dbeta -> -1/2`` as ``beta -> 0``)."""
     if beta < 1e-4:
         return 1.0 - 0.5 * beta, beta / 6.0 - 0.5, beta + 0.5 * beta * beta
-    B_T = math.expm1(beta)
-    b = beta / B_T
-    return b, (1.0 - b * (1.0 + B_T)) / B_T, B_T
+    B_T = vecmath.expm1(beta)
+    inv_B_T = 1.0 / B_T
+    b = beta * inv_B_T
+    return b, (1.0 - b * (1.0 + B_T)) * inv_B_T, B_T
 
 
 @kernel(inline="always")
@@ -212,8 +214,17 @@ def surface_mass_fraction(T: float, p: float, fuel: np.ndarray, carrier: np.ndar
     else:
         X = X_MAX
     a = X * fuel[W_V]
-    den = a + (1.0 - X) * carrier[C_W]
-    return a / den, fuel[W_V] * carrier[C_W] * dX / (den * den)
+    inv_den = 1.0 / (a + (1.0 - X) * carrier[C_W])
+    return a * inv_den, fuel[W_V] * carrier[C_W] * dX * inv_den * inv_den
+
+
+@kernel(inline="always")
+def nusselt_sweep(Nu, Nu0, cpv_M, k):
+    """One fixed-point sweep of the Abramzon-Sirignano ``Nu* = 2 + (Nu0 - 2)/F(B_T)`` with
+    ``ln(1 + B_T) = cp_v M / (k Nu*)``, from the estimate ``Nu``."""
+    beta = cpv_M / (k * Nu)
+    _, _, B_T = blowing_factor(beta)
+    return 2.0 + (Nu0 - 2.0) / film_correction(B_T, beta)
 
 
 @kernel(inline="always")
@@ -227,17 +238,15 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
     the blowing factor, in ``A``) at fixed film properties, ``Sh`` and ``Nu``: the dominant,
     exponential, dependence, used for the linearised temperature update (0 for models
     without a Spalding evaporation)."""
-    Wv = fuel[W_V]
-    Wc = carrier[C_W]
     Ys = Y_g
     dYs = 0.0
     if evap >= 2:
         Ys, dYs = surface_mass_fraction(T, p, fuel, carrier)
-    T_f = T + (T_g - T) / 3.0
-    Y_f = Ys + (Y_g - Ys) / 3.0
+    T_f = T + (T_g - T) * (1.0 / 3.0)
+    Y_f = Ys + (Y_g - Ys) * (1.0 / 3.0)
     mu = carrier_viscosity(T_f, carrier)
     cp_f = (1.0 - Y_f) * carrier[C_CP] + Y_f * fuel[CP_V]
-    k = mu * cp_f / carrier[C_PR]
+    k = mu * cp_f * (1.0 / carrier[C_PR])
     Re = rho_g * slip * d / mu
     sqrt_re = math.sqrt(Re)
     M = 0.0
@@ -245,17 +254,17 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
     if evap == 1:
         M = 0.25 * liquid_density(T, fuel) * K_d2
     elif evap >= 2:
-        rho_f = p / (R_UNIVERSAL * ((1.0 - Y_f) / Wc + Y_f / Wv) * T_f)
-        D = binary_diffusivity(T_f, p, fuel, carrier)
-        Sc = mu / (rho_f * D)
-        Sh = 2.0 + 0.6 * sqrt_re * Sc ** (1.0 / 3.0)  # pow: glibc's cbrt is twice as slow
-        B_M = (Ys - Y_g) / (1.0 - Ys)
+        rho_D = film_density_diffusivity(T_f, Y_f, fuel, carrier)
+        Sc = mu / rho_D
+        Sh = 2.0 + 0.6 * sqrt_re * vecmath.pow(Sc, 1.0 / 3.0)
+        inv_1m_Ys = 1.0 / (1.0 - Ys)
+        B_M = (Ys - Y_g) * inv_1m_Ys
         if B_M > 0.0:
-            ln1p_B = math.log1p(B_M)
+            ln1p_B = vecmath.log1p(B_M)
             if evap == 3:
                 Sh = 2.0 + (Sh - 2.0) / film_correction(B_M, ln1p_B)
-            M = rho_f * D * Sh * ln1p_B
-            dM = rho_f * D * Sh * dYs / (1.0 - Ys)  # d ln(1 + B_M)/dT = Y_s' / (1 - Y_s)
+            M = rho_D * Sh * ln1p_B
+            dM = rho_D * Sh * dYs * inv_1m_Ys  # d ln(1 + B_M)/dT = Y_s' / (1 - Y_s)
     A = 0.0
     dA = 0.0
     if heat == 1:
@@ -264,10 +273,12 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
             cpv_M = fuel[CP_V] * M
             Nu = Nu0
             if evap == 3:
-                for _ in range(N_AS_ITERATIONS):
-                    beta = cpv_M / (k * Nu)
-                    b, _, B_T = blowing_factor(beta)
-                    Nu = 2.0 + (Nu0 - 2.0) / film_correction(B_T, beta)
+                # N_AS_ITERATIONS sweeps written out: a loop here would make the parcel
+                # loop around it a non-innermost loop, which LLVM does not vectorise
+                Nu = nusselt_sweep(Nu, Nu0, cpv_M, k)
+                Nu = nusselt_sweep(Nu, Nu0, cpv_M, k)
+                Nu = nusselt_sweep(Nu, Nu0, cpv_M, k)
+                Nu = nusselt_sweep(Nu, Nu0, cpv_M, k)
             b, db, _ = blowing_factor(cpv_M / (k * Nu))
             A = k * Nu * b
             dA = db * fuel[CP_V] * dM
@@ -322,25 +333,23 @@ def droplet_rates(
 
 
 @kernel(inline="always")
-def as_tuples(fuel, carrier, codes):
-    """``(fuel, carrier, codes)`` arrays as tuples of numbers, for what ``droplet_step`` calls.
+def as_tuples(fuel, carrier):
+    """``(fuel, carrier)`` params arrays as tuples of numbers, for what ``droplet_step`` calls.
 
     numba updates the reference count of an array (atomic instructions, which also stall the
     out-of-order pipeline) wherever it passes one to a function, inlined or not, and cannot
-    prove most of these updates redundant: with the arrays they were about a fifth of the
-    fused parcel step's profile. A tuple of numbers has no reference count, and the
-    ``spray.fuels`` kernels index either. The elements are read with literal indices (so
+    prove most of these updates redundant. A tuple of numbers has no reference count, and
+    the ``spray.fuels`` kernels index either. The elements are read with literal indices (so
     that they are plain loads; ``numba.np.unsafe.ndarray.to_fixed_tuple`` copies through the
     stack and was slower); a new params slot needs one more element here.
     """
-    if len(fuel) != N_FUEL_PARAMS or len(carrier) != N_CARRIER_PARAMS or len(codes) != 3:
-        raise ValueError("expected Fuel.params, Carrier.params and 3 model codes")
+    if len(fuel) != N_FUEL_PARAMS or len(carrier) != N_CARRIER_PARAMS:
+        raise ValueError("expected Fuel.params and Carrier.params")
     f, c = fuel, carrier
     return (
         (f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10], f[11], f[12],
          f[13], f[14], f[15], f[16], f[17], f[18], f[19], f[20], f[21], f[22], f[23]),
         (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]),
-        (codes[0], codes[1], codes[2]),
     )  # fmt: skip
 
 
@@ -350,9 +359,9 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
 
     Returns ``(u, v, d, T, m_evap, px, py, energy, heat)`` per droplet: new state, evaporated
     mass (kg), momentum (kg m s-1), total energy (J) and convective heat (J) given to the gas.
-    A droplet that fully evaporates returns ``d = 0``.
+    A droplet that fully evaporates returns ``d = 0``. ``fuel``, ``carrier``, ``codes`` are
+    the tuples of ``as_tuples`` (made once per kernel call, outside the parcel loop).
     """
-    fuel, carrier, codes = as_tuples(fuel, carrier, codes)
     heat = codes[1]
     # rho_l = A exp(-(1 + e) ln B) (fuels.density_exponent): a density ratio is one exp
     e_n = density_exponent(T, fuel)
@@ -370,7 +379,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     )  # fmt: skip
     # predictor: half step with the rates of t_n
     h = 0.5 * dt
-    c = -math.expm1(-lam_u * h)
+    c = -vecmath.expm1(-lam_u * h)
     u_h = u + (u_g - u) * c
     v_h = v + (v_g - v) * c
     T_h = T
@@ -378,8 +387,8 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     L_h = L_n
     q_h = 1.0
     if heat != 0:
-        T_h = T + (T_eq - T) * -math.expm1(-lam_T * h)
-        q_h = math.exp((density_exponent(T_h, fuel) - e_n) * fuel[LN_RHO_B] / 3.0)
+        T_h = T + (T_eq - T) * -vecmath.expm1(-lam_T * h)
+        q_h = vecmath.exp((density_exponent(T_h, fuel) - e_n) * (fuel[LN_RHO_B] / 3.0))
         rho_h = rho_n / (q_h * q_h * q_h)  # q_h = (rho_n / rho_h)^(1/3)
         L_h = latent_heat(T_h, fuel)
     zeta_h = max(1.0 - h * S, 0.0)
@@ -390,7 +399,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
         codes, K_d2,
     )  # fmt: skip
     # corrector: the full step with the midpoint rates
-    c = -math.expm1(-lam_u * dt)
+    c = -vecmath.expm1(-lam_u * dt)
     u_new = u + (u_g - u) * c
     v_new = v + (v_g - v) * c
     # mass: midpoint rule, with S taken at the mean temperature T_bar of the step's
@@ -402,13 +411,13 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     q_new = 1.0
     if heat != 0:
         x = lam_T * dt
-        c = -math.expm1(-x)
+        c = -vecmath.expm1(-x)
         T_new = T + (T_eq - T) * c
         one_minus_phi = x * (0.5 - x / 6.0)  # 1 - (1 - exp(-x))/x
         if x > 1e-3:
             one_minus_phi = 1.0 - c / x
         loss += dS * (T + (T_eq - T) * one_minus_phi - T_h) * dt
-        q_new = math.exp((density_exponent(T_new, fuel) - e_n) * fuel[LN_RHO_B] / 3.0)
+        q_new = vecmath.exp((density_exponent(T_new, fuel) - e_n) * (fuel[LN_RHO_B] / 3.0))
     r = min(1.0 - max(loss, 0.0), 1.0)
     m_new = 0.0
     d_new = 0.0
@@ -431,10 +440,55 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     return u_new, v_new, d_new, T_new, m_evap, px, py, energy, -q
 
 
-@kernel
-def advance_droplets(
+@kernel(inline="always")
+def step_droplets(
     u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, codes, d2_rate, exchange
 ):
+    """The loop of ``advance_droplets`` (same arguments; ``fuel``, ``carrier`` as tuples,
+    ``codes`` a constant tuple), for the kernels that inline it.
+
+    This is the loop that must run in SIMD registers: the model codes are compile-time
+    constants (``droplet_kernel``), so that the models not chosen are compiled out instead
+    of evaluated and discarded in every lane; the droplet step is computed for every parcel
+    and kept where ``d > 0`` (no branch a lane could not take); and every function it calls
+    is plain arithmetic (``spraysolver.vecmath``).
+    """
+    for i in range(u.size):
+        live = d[i] > 0.0
+        res = droplet_step(
+            u[i], v[i], d[i], T[i], rho_g[i], u_g[i], v_g[i], T_g[i], p_g[i], Y_g[i],
+            dt, fuel, carrier, codes, d2_rate,
+        )  # fmt: skip
+        u[i] = res[0] if live else u[i]
+        v[i] = res[1] if live else v[i]
+        d[i] = res[2] if live else d[i]
+        T[i] = res[3] if live else T[i]
+        n = count[i]
+        exchange[0, i] = n * res[4] if live else 0.0
+        exchange[1, i] = n * res[5] if live else 0.0
+        exchange[2, i] = n * res[6] if live else 0.0
+        exchange[3, i] = n * res[7] if live else 0.0
+        exchange[4, i] = n * res[8] if live else 0.0
+
+
+@functools.cache
+def droplet_kernel(drag: int, heat: int, evaporation: int):
+    """``advance_droplets`` compiled for one combination of model codes, which are
+    constants in it (numba freezes the closure's numbers; its on-disk cache keys on them)."""
+    codes = (drag, heat, evaporation)
+
+    @kernel
+    def advance(u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, K, exchange):
+        fuel, carrier = as_tuples(fuel, carrier)
+        step_droplets(u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier,
+                      codes, K, exchange)  # fmt: skip
+
+    return advance
+
+
+def advance_droplets(
+    u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, codes, d2_rate, exchange
+) -> None:
     """Advance every droplet by ``dt`` in place and write the parcel exchanges.
 
     Arrays of length n (float64): droplet ``u, v`` (m s-1), ``d`` (m), ``T`` (K), ``count``
@@ -443,24 +497,9 @@ def advance_droplets(
     Carrier.params``, ``codes = (drag, heat, evaporation)`` integer codes (``resolve_models``),
     ``d2_rate`` the d2-law constant K (m2 s-1). ``exchange`` (5, n) receives, per parcel, the
     quantities given to the gas (rows: evaporated mass kg, x and y momentum kg m s-1, total
-    energy J, convective heat J). Parcels with ``d <= 0`` are skipped (zero exchange).
+    energy J, convective heat J). Parcels with ``d <= 0`` are left as they are (zero
+    exchange).
     """
-    for i in range(u.size):
-        if not d[i] > 0.0:
-            for k in range(N_EXCHANGE):
-                exchange[k, i] = 0.0
-            continue
-        res = droplet_step(
-            u[i], v[i], d[i], T[i], rho_g[i], u_g[i], v_g[i], T_g[i], p_g[i], Y_g[i],
-            dt, fuel, carrier, codes, d2_rate,
-        )  # fmt: skip
-        u[i] = res[0]
-        v[i] = res[1]
-        d[i] = res[2]
-        T[i] = res[3]
-        n = count[i]
-        exchange[0, i] = n * res[4]
-        exchange[1, i] = n * res[5]
-        exchange[2, i] = n * res[6]
-        exchange[3, i] = n * res[7]
-        exchange[4, i] = n * res[8]
+    droplet_kernel(*(int(code) for code in codes))(
+        u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, d2_rate, exchange
+    )

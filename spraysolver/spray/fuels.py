@@ -34,6 +34,11 @@ Correlations (T in K, SI results):
 * carrier viscosity, Sutherland's law ``mu = mu_ref (T/T_ref)^1.5 (T_ref + S)/(T + S)``
   (air: 1.716e-5 Pa s, 273.15 K, S = 110.4 K; White, *Viscous Fluid Flow*, 3rd ed.,
   Table 1-2); conductivity ``k = mu cp / Pr`` with a constant Prandtl number.
+
+The kernels are written for the vectorised droplet loop (``spray.droplet.step_droplets``):
+``exp``, ``log`` and powers come from ``spraysolver.vecmath``, and a division by a
+combination of constants is written as a product with its reciprocal (computed once,
+outside the parcel loop, by LLVM), since a division costs several multiplications.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from spraysolver import vecmath
 from spraysolver.gas.thermo import R_UNIVERSAL
 from spraysolver.jit import kernel
 
@@ -168,7 +174,9 @@ class Fuel:
         p[DIFF_VOLUME] = self.diffusion_volume
         p[LN_RHO_B] = math.log(self.density[1])
         p[CBRT_DIFF_VOLUME] = self.diffusion_volume ** (1.0 / 3.0)
-        p[CLAUSIUS_A] = latent_heat.py_func(self.T_boil, p) * self.molar_mass / R_UNIVERSAL
+        ratio = (self.T_crit - self.T_boil) / (self.T_crit - self.T_latent_ref)  # Watson
+        L_boil = self.latent_heat_ref * ratio**self.watson_exponent
+        p[CLAUSIUS_A] = L_boil * self.molar_mass / R_UNIVERSAL
         return p
 
     @classmethod
@@ -288,13 +296,13 @@ def liquid_density(T: float, fuel: np.ndarray) -> float:
 def density_exponent(T: float, fuel: np.ndarray) -> float:
     """``e = (1 - T/C)^D`` of DIPPR-105 (``1 - T/C`` clipped at 0): ``rho_l = A B^-(1 + e)``,
     so that a density ratio ``rho_l(T1)/rho_l(T2) = exp((e2 - e1) ln B)`` needs no power."""
-    return max(1.0 - T / fuel[RHO_C], 0.0) ** fuel[RHO_D]
+    return vecmath.pow(max(1.0 - T * (1.0 / fuel[RHO_C]), 0.0), fuel[RHO_D])
 
 
 @kernel(inline="always")
 def density_from_exponent(e: float, fuel: np.ndarray) -> float:
     """rho_l (kg m-3) from ``e = density_exponent(T)``: ``A exp(-(1 + e) ln B)``."""
-    return fuel[RHO_A] * math.exp(-(1.0 + e) * fuel[LN_RHO_B])
+    return fuel[RHO_A] * vecmath.exp(-(1.0 + e) * fuel[LN_RHO_B])
 
 
 @kernel(inline="always")
@@ -309,16 +317,16 @@ def liquid_heat_capacity(T: float, fuel: np.ndarray) -> float:
 @kernel(inline="always")
 def latent_heat(T: float, fuel: np.ndarray) -> float:
     """L(T) (J kg-1), Watson: ``L_ref ((T_c - T)/(T_c - T_ref))^n``, 0 for T >= T_c."""
-    ratio = max(fuel[T_CRIT] - T, 0.0) / (fuel[T_CRIT] - fuel[T_L_REF])
-    return fuel[L_REF] * ratio ** fuel[WATSON_N]
+    ratio = max(fuel[T_CRIT] - T, 0.0) * (1.0 / (fuel[T_CRIT] - fuel[T_L_REF]))
+    return fuel[L_REF] * vecmath.pow(ratio, fuel[WATSON_N])
 
 
 @kernel(inline="always")
 def saturation_pressure(T: float, fuel: np.ndarray) -> float:
     """p_sat(T) (Pa): Antoine ``10^(A - B/(T + C))`` or Clausius-Clapeyron about T_boil."""
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
-        return math.exp(_LN10 * (fuel[ANT_A] - fuel[ANT_B] / (T + fuel[ANT_C])))
-    return P_ATM * math.exp(fuel[CLAUSIUS_A] * (1.0 / fuel[T_BOIL] - 1.0 / T))
+        return vecmath.exp(_LN10 * (fuel[ANT_A] - fuel[ANT_B] / (T + fuel[ANT_C])))
+    return P_ATM * vecmath.exp(fuel[CLAUSIUS_A] * (1.0 / fuel[T_BOIL] - 1.0 / T))
 
 
 @kernel(inline="always")
@@ -336,8 +344,8 @@ def saturation_temperature(p_sat: float, fuel: np.ndarray) -> float:
     """The inverse of ``saturation_pressure``: the temperature (K) at which it equals
     ``p_sat`` (Pa), e.g. the boiling point at pressure ``p_sat``."""
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
-        return fuel[ANT_B] / (fuel[ANT_A] - math.log10(p_sat)) - fuel[ANT_C]
-    return 1.0 / (1.0 / fuel[T_BOIL] - math.log(p_sat / P_ATM) / fuel[CLAUSIUS_A])
+        return fuel[ANT_B] / (fuel[ANT_A] - vecmath.log(p_sat) / _LN10) - fuel[ANT_C]
+    return 1.0 / (1.0 / fuel[T_BOIL] - vecmath.log(p_sat / P_ATM) / fuel[CLAUSIUS_A])
 
 
 @kernel(inline="always")
@@ -357,11 +365,26 @@ def binary_diffusivity(T: float, p: float, fuel: np.ndarray, carrier: np.ndarray
 
 
 @kernel(inline="always")
+def film_density_diffusivity(T: float, Y: float, fuel: np.ndarray, carrier: np.ndarray) -> float:
+    """``rho D`` (kg m-1 s-1) of the vapour-carrier film at ``T`` (K) and vapour mass fraction
+    ``Y``: the ideal-gas density ``p / (R T ((1 - Y)/W_c + Y/W_v))`` times the Fuller
+    diffusivity ``binary_diffusivity(T, p)``. The pressure cancels:
+    ``rho D = 1.43e-2 T^0.75 / (R sqrt(M_vc) s^2 ((1 - Y)/W_c + Y/W_v))`` (``s`` the sum of
+    the cube roots of the diffusion volumes), one division per evaluation."""
+    M_vc = 2.0e3 / (1.0 / fuel[W_V] + 1.0 / carrier[C_W])  # g mol-1 from kg mol-1
+    s = fuel[CBRT_DIFF_VOLUME] + carrier[C_CBRT_DIFF_VOLUME]
+    coefficient = 1.43e-2 / (R_UNIVERSAL * math.sqrt(M_vc) * s * s)
+    inv_W = (1.0 - Y) * (1.0 / carrier[C_W]) + Y * (1.0 / fuel[W_V])
+    return coefficient * math.sqrt(T * math.sqrt(T)) / inv_W
+
+
+@kernel(inline="always")
 def carrier_viscosity(T: float, carrier: np.ndarray) -> float:
     """mu(T) (Pa s), Sutherland's law."""
     T0 = carrier[C_T_MU]
     S = carrier[C_SUTH]
-    return carrier[C_MU_REF] * (T / T0) * math.sqrt(T / T0) * (T0 + S) / (T + S)
+    coefficient = carrier[C_MU_REF] * (T0 + S) / (T0 * math.sqrt(T0))  # mu_ref (T0+S)/T0^1.5
+    return coefficient * T * math.sqrt(T) / (T + S)
 
 
 @kernel(inline="always")

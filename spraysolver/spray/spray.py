@@ -86,7 +86,7 @@ class Spray:
         self.fuel = fuel
         self.fuel_params = fuel.params
         self.carrier_params = carrier.params
-        self.codes = np.array(codes, dtype=np.int64)
+        self.codes = tuple(int(code) for code in codes)
         self.d2_rate = float(d2_rate)
         self.sides = sides
         self.injectors = injectors
