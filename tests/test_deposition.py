@@ -7,6 +7,7 @@ docstrings of the statistical tests.
 
 from __future__ import annotations
 
+import collections
 import itertools
 
 import numpy as np
@@ -359,83 +360,242 @@ def test_smoother_kernels_trade_bias_for_variance(cosine_samples):
 
 U0, V_MEAN, V_SIGMA = 2.0, 0.5, 0.3  # m s-1: gas amplitude, parcel mean and spread
 M_P, TAU_P, N_DROPLETS = 1.0e-9, 1.0e-3, 1.0e6  # kg, s, droplets in the 1 m domain
+C_EXCHANGE = N_DROPLETS * M_P / TAU_P  # kg s-1: Stokes exchange coefficient of all droplets
+W1 = 2.0 * np.pi  # u_f = U0 sin(W1 x), n(x) = 1 + cos(W1 x)/2 on the periodic [0, 1)
 GARG_KINDS = ("nearest", "linear", "quadratic", "epanechnikov")
+GARG_INTERPOLATIONS = ("cell", "linear")
+GARG_NX = (8, 16, 32)  # Monte Carlo meshes (the expectation is also computed on nx = 64)
+GARG_SEEDS, GARG_N = 128, 50_000  # fast ensemble: 6.4e6 parcels per interpolation
+CLOUD_MU2 = {"nearest": 0.0, "linear": 1 / 12, "quadratic": 1 / 6, "epanechnikov": H_CELLS**2 / 5}
+_X = np.linspace(0.0, 1.0, 100_001)
+GARG_SCALE = C_EXCHANGE * np.abs((1 + np.cos(W1 * _X) / 2) * (U0 * np.sin(W1 * _X) - V_MEAN)).max()
+"""N m-3: max |source|, one scale for every mesh (so that ratios of scaled biases are orders)."""
 
 
 def exact_momentum_source(grid: Grid) -> np.ndarray:
     """Exact cell averages (N m-3) of ``N_d (m_p/tau_p) n(x) (u_f(x) - V)``, with
     ``n = 1 + cos(2 pi x)/2`` and ``u_f = U0 sin(2 pi x)``: the product expands to
     ``U0 sin wx + U0/4 sin 2wx - V - V/2 cos wx``, integrated term by term."""
-    w = 2.0 * np.pi
+    w = W1
 
     def G(x):
         return (-U0 * np.cos(w * x) / w - U0 / 4 * np.cos(2 * w * x) / (2 * w) - V_MEAN * x
                 - V_MEAN / 2 * np.sin(w * x) / w)  # fmt: skip
 
     e = grid.x_edges
-    return N_DROPLETS * M_P / TAU_P * (G(e[1:]) - G(e[:-1])) / grid.dx
+    return C_EXCHANGE * (G(e[1:]) - G(e[:-1])) / grid.dx
 
 
-def garg_parcels(n: int, rngs) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per seed, parcel positions from ``n(x)`` and velocities ``V + sigma xi`` (independent)."""
-    return [(sample_cosine(r, n, 0.5, 1), V_MEAN + V_SIGMA * r.standard_normal(n)) for r in rngs]
-
-
-def garg_sources(nx: int, parcels, kinds=GARG_KINDS) -> dict[str, np.ndarray]:
-    """Per kind, per seed, the deposited momentum source density (N m-3) on ``nx`` cells."""
-    grid = Grid(1, nx, 1, 0.0, 1.0)
-    args = grid_arguments(grid)
+def garg_exchange(grid: Grid, x, v, interpolation: str, weight) -> np.ndarray:
+    """Momentum exchange (N) of parcels at ``x`` with velocity ``v`` standing for ``weight`` of
+    the droplets each: ``weight N_d (m_p/tau_p) (u_f(x) - v)``, ``u_f`` interpolated by
+    ``interpolation`` from its cell-centre values (ghosts = periodic copies)."""
     X, _ = np.meshgrid(grid.x0 + (np.arange(grid.shape[1]) - grid.gx + 0.5) * grid.dx, [0.0])
-    u_gas = U0 * np.sin(2.0 * np.pi * X)  # cell-centre values, ghosts = periodic copies
-    out = {kind: [] for kind in kinds}
-    for x, v in parcels:
-        n = x.size
-        u_at_parcel = np.empty(n)
-        interpolate(u_gas, x, np.zeros(n), u_at_parcel, *args, INTERPOLATIONS["linear"])
-        exchange = (N_DROPLETS / n) * M_P / TAU_P * (u_at_parcel - v)  # N, per parcel
-        for kind in kinds:
-            out[kind].append(deposit_on(grid, exchange, x, kind=kind)[grid.interior][0] / grid.dx)
-    return {kind: np.array(s) for kind, s in out.items()}
+    u_gas = U0 * np.sin(W1 * X)
+    u_at_parcel = np.empty(x.size)
+    interpolate(u_gas, x, np.zeros(x.size), u_at_parcel, *grid_arguments(grid),
+                INTERPOLATIONS[interpolation])  # fmt: skip
+    return weight * C_EXCHANGE * (u_at_parcel - v)
 
 
-def test_garg_momentum_source_bias_is_second_order_and_variance_falls_like_one_over_n():
-    """Frozen gas ``u_f = U0 sin(2 pi x)``, parcels from ``n(x)`` with velocities independent of
-    position, Stokes exchange ``(m_p/tau_p)(u_f(x_p) - v_p)`` (``u_f`` interpolated linearly,
-    whose O(dx^2) error is part of the bias: it is the whole bias of ``nearest``, whose mean is
-    the exact cell average otherwise). Over 64 seeds the error splits into a bias (ensemble
-    mean minus exact cell average, noise of the mean removed) and a variance across seeds.
+def garg_deposits(grid: Grid, exchange: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
+    """Per kind, the deposited momentum source density (N m-3) on the cells of ``grid``."""
+    return {kind: deposit_on(grid, exchange, x, kind=kind)[grid.interior][0] / grid.dx
+            for kind in GARG_KINDS}  # fmt: skip
 
-    Measured (N = 2e5, bias / max|source| at nx 8, 16, 32; ratios; variance at nx 16 relative
-    to max|source|^2, and its growth when N / 4): nearest 2.56e-2 6.88e-3 1.79e-3 (3.73, 3.84),
-    2.4e-5 x3.73; linear 4.14e-2 1.11e-2 2.88e-3 (3.74, 3.85), 1.5e-5 x3.83; quadratic 5.70e-2
-    1.54e-2 3.99e-3 (3.69, 3.87), 1.2e-5 x3.81; epanechnikov (h = 1.5 cells) 1.06e-1 3.02e-2
-    7.81e-3 (3.52, 3.87), 7.7e-6 x3.79.
-    """
-    parcels = garg_parcels(200_000, streams(N_SEEDS, entropy=2007))
-    bias, variance = {}, {}
-    for nx in (8, 16, 32):
-        exact = exact_momentum_source(Grid(1, nx, 1, 0.0, 1.0))
-        scale = np.abs(exact).max()
-        for kind, s in garg_sources(nx, parcels).items():
+
+def garg_ensemble(seeds: int, n: int, entropy: int = 2007) -> dict[tuple, np.ndarray]:
+    """Per ``(interpolation, kind, nx)`` the sources ``(seeds, nx)`` of independent sets of ``n``
+    parcels (positions from ``n(x)``, velocities ``V + sigma xi`` independent of position); key
+    ``(interpolation, kind, "quarter")``: the first ``n/4`` parcels of each set (themselves a
+    random sample) on the finest mesh. One set at a time: a large ensemble needs little memory."""
+    out = collections.defaultdict(list)
+    grids = [Grid(1, nx, 1, 0.0, 1.0) for nx in GARG_NX]
+    q = n // 4
+    for rng in streams(seeds, entropy):
+        x = sample_cosine(rng, n, 0.5, 1)
+        v = V_MEAN + V_SIGMA * rng.standard_normal(n)
+        for interpolation in GARG_INTERPOLATIONS:
+            for grid in grids:
+                sources = garg_deposits(grid, garg_exchange(grid, x, v, interpolation, 1 / n), x)
+                for kind, s in sources.items():
+                    out[interpolation, kind, grid.nx].append(s)
+            exchange = garg_exchange(grids[-1], x[:q], v[:q], interpolation, 1 / q)
+            for kind, s in garg_deposits(grids[-1], exchange, x[:q]).items():
+                out[interpolation, kind, "quarter"].append(s)
+    return {key: np.array(s) for key, s in out.items()}
+
+
+def garg_expected_source(grid: Grid, interpolation: str) -> dict[str, np.ndarray]:
+    """Per kind, the expectation of the deposited source (N m-3), free of noise: velocities are
+    independent of position with mean ``V``, so ``E S_i = C int w_i(x) n(x) (u_h(x) - V) dx / dx``
+    (``u_h`` the interpolated gas velocity, ``C = N_d m_p/tau_p``), integrated by 8-point
+    Gauss-Legendre on every half cell, where ``w_i``, ``u_h`` and ``n`` are smooth (round-off)."""
+    t, wt = np.polynomial.legendre.leggauss(8)
+    h = 0.5 * grid.dx
+    x = (grid.x0 + h * np.arange(2 * grid.nx)[:, None] + 0.5 * h * (1.0 + t)).ravel()
+    weight = np.tile(0.5 * h * wt, 2 * grid.nx) * (1.0 + 0.5 * np.cos(W1 * x))  # n(x) dx
+    return garg_deposits(grid, garg_exchange(grid, x, V_MEAN, interpolation, weight), x)
+
+
+def garg_bias_theory(grid: Grid, kind: str, interpolation: str) -> np.ndarray:
+    """Leading ``O(dx^2)`` term of the mean source minus the exact cell average (N m-3) at the
+    centres. The mean source is ``C int K(y) n (u_h - V)(x_i + y) dy`` with the even point
+    kernel ``K = S * box`` (S the cloud); with ``g = n (u_f - V)``, ``s = (x - x_j)/dx`` the offset
+    from the centre of the containing cell, ``S^(2 pi m)`` the cloud's transform at the cell
+    harmonics (where ``box^ = sinc`` vanishes):
+
+    - kernel smoothing: ``mu_2(S) g'' dx^2 / 2`` (``mu_2(K) = mu_2(S) + 1/12``, the cell's own);
+    - ``linear``: ``u_h - u_f = -u'' dx^2 |s|(|s| - 1)/2``, a periodic even function of ``s`` whose
+      mean is ``-1/12``; ``K`` averages it to exactly that mean: ``+ n u'' dx^2 / 12``;
+    - ``cell``: ``u_h - u_f = u_f(x_j) - u_f(x) = -u' s dx + u'' s^2 dx^2 / 2 + ...``. The O(dx)
+      term is odd about every centre while ``K`` is even: against ``K n`` only its product with
+      the slope of ``n u'`` survives, ``-(n u')' dx^2 a_K``, ``a_K = int K(y) y s(y) dy`` (cell
+      units) ``= sum_m S^(2 pi m) / (2 pi^2 m^2)`` = 1/12 (nearest), 0 (linear, quadratic:
+      ``S^`` vanishes at the harmonics), 1.6e-3 (Epanechnikov h = 1.5); the ``s^2`` term gives
+      ``+ n u'' dx^2 / 24``.
+
+    No kernel is first order with ``cell``: its O(dx) pointwise error cancels by symmetry."""
+    x, w, dx = grid.x_centres, W1, grid.dx
+    n, n1, n2 = 1 + 0.5 * np.cos(w * x), -0.5 * w * np.sin(w * x), -0.5 * w**2 * np.cos(w * x)
+    u, u1, u2 = U0 * np.sin(w * x), U0 * w * np.cos(w * x), -U0 * w**2 * np.sin(w * x)
+    g2 = n2 * (u - V_MEAN) + 2 * n1 * u1 + n * u2
+    if interpolation == "linear":
+        interpolation_term = n * u2 / 12
+    else:
+        m = np.arange(1, 20_000)
+        a_K = np.sum(cloud_transform(kind, 2 * np.pi * m) / (2 * np.pi**2 * m**2))
+        interpolation_term = n * u2 / 24 - a_K * (n1 * u1 + n * u2)
+    return C_EXCHANGE * dx**2 * (CLOUD_MU2[kind] * g2 / 2 + interpolation_term)
+
+
+@pytest.fixture(scope="module")
+def garg_fast_ensemble() -> dict[tuple, np.ndarray]:
+    return garg_ensemble(GARG_SEEDS, GARG_N)
+
+
+def rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(a))))
+
+
+def check_garg(ensemble, interpolation: str, raw_halvings: tuple[int, ...]) -> None:
+    """The assertions shared by the fast and the slow ensembles (see the tests' docstrings);
+    ``raw_halvings``: the coarse meshes from which the raw Monte Carlo order is asserted."""
+    expected, observed, variance, alpha, deviation = {}, {}, {}, {}, {}
+    for nx in (*GARG_NX, 64):
+        grid = Grid(1, nx, 1, 0.0, 1.0)
+        exact = exact_momentum_source(grid)
+        scale = GARG_SCALE
+        for kind, mean in garg_expected_source(grid, interpolation).items():
+            beta = mean - exact
+            expected[kind, nx] = rms(beta) / scale
+            if nx == 64:  # the rest is O(dx^4): (w dx)^2 = 9.6e-3 relative, times 0.035..0.36
+                theory = garg_bias_theory(grid, kind, interpolation)
+                deviation[kind] = rms(beta - theory) / rms(theory)
+                assert deviation[kind] < (W1 * grid.dx) ** 2, (kind, deviation[kind])
+            if nx not in GARG_NX:
+                continue
+            s = ensemble[interpolation, kind, nx]
+            seeds = s.shape[0]
             var = s.var(axis=0, ddof=1)
-            b2 = ((s.mean(axis=0) - exact) ** 2).mean() - var.mean() / N_SEEDS
-            bias[kind, nx] = np.sqrt(max(b2, 0.0)) / scale
+            b2 = ((s.mean(axis=0) - exact) ** 2).mean() - var.mean() / seeds  # noise removed
+            observed[kind, nx] = np.sqrt(max(b2, 0.0)) / scale
             variance[kind, nx] = var.mean() / scale**2
-    # a quarter of the parcels (the first 50 000 of each seed: themselves a random sample)
-    quarter = garg_sources(16, [(x[: x.size // 4], v[: x.size // 4]) for x, v in parcels])
-    scale16 = np.abs(exact_momentum_source(Grid(1, 16, 1, 0.0, 1.0))).max()
+            # amplitude of the expected bias shape in each seed's error: E = 1 exactly
+            amplitude = (s - exact) @ beta / (beta @ beta)
+            alpha[kind, nx] = (amplitude.mean(), amplitude.std(ddof=1) / np.sqrt(seeds))
+    nx_q = GARG_NX[-1]
     for kind in GARG_KINDS:
-        ratio_n = quarter[kind].var(axis=0, ddof=1).mean() / scale16**2 / variance[kind, 16]
-        ratio_b = [bias[kind, 8] / bias[kind, 16], bias[kind, 16] / bias[kind, 32]]
-        print(f"\n{kind:13s} bias/scale nx 8,16,32: {bias[kind, 8]:.2e} {bias[kind, 16]:.2e} "
-              f"{bias[kind, 32]:.2e} (ratios {ratio_b[0]:.2f} {ratio_b[1]:.2f}); variance nx 16 "
-              f"{variance[kind, 16]:.2e}, x{ratio_n:.2f} for N/4", end="")  # fmt: skip
-        assert 3.3 < ratio_b[0] < 4.5 and 3.3 < ratio_b[1] < 4.7  # O(dx^2): ~4x per halving
-        assert 3.4 < ratio_n < 4.6  # variance ~ 1/N (exactly 4 in expectation)
-    for nx in (8, 16, 32):
-        b = [bias[kind, nx] for kind in GARG_KINDS]
+        quarter = ensemble[interpolation, kind, "quarter"].var(axis=0, ddof=1).mean()
+        ratio_n = quarter / ensemble[interpolation, kind, nx_q].var(axis=0, ddof=1).mean()
+        p_expected = [np.log2(expected[kind, nx] / expected[kind, 2 * nx]) for nx in (8, 16, 32)]
+        p_observed = [np.log2(observed[kind, nx] / observed[kind, 2 * nx]) for nx in (8, 16)]
+        print(f"\n{interpolation:6s} {kind:13s} bias/scale expected nx 8..64 "
+              + " ".join(f"{expected[kind, nx]:.2e}" for nx in (8, 16, 32, 64))
+              + " (orders " + " ".join(f"{p:.3f}" for p in p_expected) + "); observed nx 8..32 "
+              + " ".join(f"{observed[kind, nx]:.2e}" for nx in GARG_NX)
+              + " (orders " + " ".join(f"{p:.2f}" for p in p_observed) + "); amplitude "
+              + " ".join(f"{a:.3f}+-{e:.3f}" for a, e in (alpha[kind, nx] for nx in GARG_NX))
+              + f"; theory deviation nx 64 {deviation[kind]:.1e}; variance nx {nx_q} "
+              + f"{variance[kind, nx_q]:.2e}, x{ratio_n:.2f} for N/4",
+              end="")  # fmt: skip
+        # The expectation (no noise) is second order. The relative O(dx^2) rest of the bias
+        # moves the order by an amount that shrinks 4x per halving: measured 1.81..1.98 from
+        # nx 8, 1.95..2.00 from 16, 1.987..1.999 from 32. A first-order part gives ~1 (checked
+        # by shifting the interpolated or the deposited position by a fraction of a cell:
+        # orders 0.87..1.6, and a theory deviation of 7 to 53 instead of < 4e-3).
+        assert all(1.7 < p < 2.3 for p in p_expected), p_expected
+        assert abs(p_expected[-1] - 2.0) < 0.02, p_expected
+        for nx in GARG_NX:  # the ensemble's mean error is that expected bias: E amplitude = 1
+            a, e = alpha[kind, nx]  # 4 standard errors (from the seeds' scatter): p = 6e-5
+            assert abs(a - 1.0) < 4.0 * e, (nx, a, e)
+        # raw ensemble order (noise removed from the bias): 2 within the pre-asymptotic
+        # departure (to 1.81 from nx 8) plus the noise of the order, about se(amplitude)/ln 2:
+        # 0.07 at most from nx 8 in the fast ensemble, 0.05 from 16 in the slow one
+        for nx in raw_halvings:
+            assert abs(p_observed[GARG_NX.index(nx)] - 2.0) < 0.3, p_observed
+        # variance ~ 1/N: the ratio is exactly 4 in expectation; its scatter (12 ensembles of
+        # 64 seeds on 16 cells: sd 0.21..0.32) is ~0.10..0.16 with 128 seeds on 32 cells, so
+        # +-0.6 is >= 3.7 sd, and it resolves the exponent of N to 0.88..1.10
+        assert 3.4 < ratio_n < 4.6, ratio_n
+    for nx in GARG_NX:  # smoother: more bias, less noise
+        b = [expected[kind, nx] for kind in GARG_KINDS]
         v = [variance[kind, nx] for kind in GARG_KINDS]
-        assert np.all(np.diff(b) > 0) and np.all(np.diff(v) < 0)  # smoother: more bias, less noise
+        assert np.all(np.diff(b) > 0) and np.all(np.diff(v) < 0), (nx, b, v)
+
+
+@pytest.mark.parametrize("interpolation", GARG_INTERPOLATIONS)
+def test_garg_momentum_source_bias_is_second_order_and_variance_falls_like_one_over_n(
+    garg_fast_ensemble, interpolation
+):
+    """Frozen gas ``u_f = U0 sin(2 pi x)``, parcels from ``n(x)`` with velocities independent of
+    position, Stokes exchange ``(m_p/tau_p)(u_f(x_p) - v_p)``, ``u_f`` interpolated by ``cell``
+    (the containing cell's value) or ``linear``, deposited by every kernel. The error splits
+    into a bias (mean source minus exact cell average) and a variance across seeds.
+
+    Bias: second order for every kernel with both interpolations (``garg_bias_theory``). With
+    ``cell`` the u_f a parcel sees is O(dx) wrong, but that error is odd about each cell centre
+    and every point kernel is even about the centre it deposits to: in the mean it leaves only
+    ``-(n u')' a_K + n u''/24`` times dx^2 (``a_K = 0`` for the linear and quadratic clouds:
+    half the ``linear`` term ``n u''/12``), besides the kernel's own smoothing
+    ``mu_2(S) g''/2``. The expectation is computed without noise (quadrature) and matches that
+    leading term; the ensemble (128 seeds x 5e4 parcels) confirms it: the amplitude of the
+    expected bias in its mean error is 1 within 4 standard errors on every mesh, and its raw
+    order from nx 8 to 16 is 2 +- 0.3. From 16 to 32 the ``nearest``/``cell`` bias (1.0e-3 of
+    max|source|) is near the noise of the ensemble mean (amplitude 0.83 +- 0.18, raw order
+    2.48): the slow test asserts that order.
+
+    Measured, bias / max|source| expected at nx 8, 16, 32 (observed at 32), expected orders
+    from nx 8, 16, 32 (to 64); variance at nx 32 / max|source|^2, and its growth for N / 4:
+    ``cell``: nearest 1.59e-2 4.04e-3 1.01e-3 (7.0e-4), 1.98 2.00 2.00, 1.80e-4 x3.81; linear
+    2.73e-2 7.45e-3 1.90e-3 (2.02e-3), 1.88 1.97 1.99, 1.17e-4 x3.77; quadratic 4.33e-2 1.18e-2
+    3.02e-3 (3.18e-3), 1.87 1.97 1.99, 9.4e-5 x3.80; epanechnikov (h = 1.5 cells) 9.30e-2 2.64e-2
+    6.83e-3 (6.99e-3), 1.82 1.95 1.99, 6.0e-5 x3.82. ``linear``: nearest 2.47e-2 6.55e-3 1.66e-3
+    (1.80e-3), 1.91 1.98 2.00, 1.79e-4 x3.79; linear 3.99e-2 1.06e-2 2.71e-3 (2.85e-3), 1.91 1.98
+    1.99, 1.16e-4 x3.76; quadratic 5.50e-2 1.49e-2 3.80e-3 (3.97e-3), 1.88 1.97 1.99, 9.4e-5
+    x3.78; epanechnikov 1.03e-1 2.93e-2 7.60e-3 (7.77e-3), 1.81 1.95 1.99, 6.0e-5 x3.81.
+    Asymptotically the ``cell`` bias is 0.61, 0.70, 0.80, 0.90 times the ``linear`` one.
+    """
+    check_garg(garg_fast_ensemble, interpolation, raw_halvings=(8,))
+
+
+@pytest.mark.slow
+def test_garg_large_ensemble_shows_second_order_directly_for_both_interpolations():
+    """The fast test's checks on 32 times the parcels (4096 seeds x 5e4, an independent
+    ensemble), where the raw ensemble order from nx 16 to 32 is resolved too (noise of that
+    order ~ se(amplitude)/ln 2 = 0.05 for ``nearest``/``cell``, the noisiest).
+
+    Measured (observed bias / max|source| at nx 8, 16, 32; raw orders; variance growth for
+    N / 4): ``cell``: nearest 1.59e-2 4.05e-3 1.05e-3 (1.97, 1.95), x3.97; linear 2.73e-2
+    7.41e-3 1.86e-3 (1.88, 1.99), x3.99; quadratic 4.33e-2 1.18e-2 2.98e-3 (1.88, 1.98), x3.99;
+    epanechnikov 9.30e-2 2.64e-2 6.79e-3 (1.82, 1.96), x3.98. ``linear``: nearest 2.46e-2
+    6.52e-3 1.63e-3 (1.92, 2.00), x3.97; linear 3.98e-2 1.06e-2 2.66e-3 (1.91, 1.99), x3.99;
+    quadratic 5.49e-2 1.49e-2 3.76e-3 (1.89, 1.98), x3.99; epanechnikov 1.03e-1 2.93e-2 7.56e-3
+    (1.81, 1.96), x3.98. Amplitudes at nx 32: 0.978..1.037 (standard errors 0.004..0.032).
+    264 s."""
+    ensemble = garg_ensemble(32 * GARG_SEEDS, GARG_N, entropy=2008)
+    for interpolation in GARG_INTERPOLATIONS:
+        check_garg(ensemble, interpolation, raw_halvings=(8, 16))
 
 
 def test_single_step_in_2d_optimum_mesh_and_variance_like_one_over_n_dx_squared():
