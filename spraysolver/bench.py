@@ -482,6 +482,25 @@ def parcel_case(nx: int, ny: int, n_parcels: int, seed: int = 1):
     return gas, state, 1e-5
 
 
+PARCEL_BYTES_MOVED = 7 * 8 + 1 + 6 * 8
+"""Bytes of parcel state one parcel step must move to and from memory: it reads
+``x, y, u, v, d, T, count`` and ``status`` and writes back ``x, y, u, v, d, T`` (the gas and
+source fields, 2 x 2.6 MB on 256 x 256, stay in the caches)."""
+
+
+def memory_bandwidth(n_bytes: int = 256 * 2**20, repeats: int = 5) -> float:
+    """Sustained memory bandwidth (bytes/s) of this core: the best of ``repeats`` copies of
+    an array far larger than the caches, counting the bytes read plus the bytes written."""
+    src = np.ones(n_bytes // 8)
+    dst = np.empty_like(src)
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        np.copyto(dst, src)
+        best = min(best, time.perf_counter() - t0)
+    return 2 * src.nbytes / best
+
+
 def parcels_workload(
     *, nx: int = 256, ny: int = 256, n_parcels: int = 1_000_000, steps: int = 3,
     repeats: int = 3, baseline_steps: int = 1,
@@ -563,6 +582,8 @@ def parcels_workload(
         max_diff = float(max(diffs))
         base = rates_of(baseline_step, baseline_steps)
     ratio = stats["median"] / base["median"] if base["median"] else None
+    bandwidth = memory_bandwidth()
+    bound_ns = PARCEL_BYTES_MOVED / bandwidth * 1e9
     record = {
         "workload": "parcels", "value": stats["median"], "unit": "parcel-steps/s",
         "nx": nx, "ny": ny, "n_parcels": n_parcels, "steps": steps, "repeats": repeats,
@@ -570,6 +591,9 @@ def parcels_workload(
         "ns_per_parcel_step": 1e9 / stats["median"], "warmup_s": warmup,
         "models": "linear interpolation + " + " + ".join(PARCEL_MODELS) + " + linear deposition",
         "bytes_state_per_parcel": Parcels.BYTES_PER_PARCEL,
+        "bytes_moved_per_parcel_step": PARCEL_BYTES_MOVED,
+        "memory_bandwidth_GBps": bandwidth / 1e9, "bandwidth_bound_ns": bound_ns,
+        "times_bandwidth_bound": 1e9 / stats["median"] / bound_ns,
         "baseline": "numpy" if baseline is not None else None,
         "baseline_unavailable": unavailable or None,
         "baseline_value": base["median"], "baseline_min": base["min"],
@@ -590,7 +614,11 @@ def parcels_workload(
         )
     else:
         text += f"numpy baseline unavailable: {unavailable}; "
-    text += f"target >= 20 M: {'met' if record['meets_target'] else 'not met'}"
+    text += (
+        f"{PARCEL_BYTES_MOVED} B moved per parcel-step at {bandwidth / 1e9:.3g} GB/s: "
+        f"{record['times_bandwidth_bound']:.0f}x the memory-bandwidth bound of {bound_ns:.1f} ns; "
+        f"target >= 20 M: {'met' if record['meets_target'] else 'not met'}"
+    )
     yield Result(record, text)
 
 

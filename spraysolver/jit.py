@@ -17,6 +17,13 @@ set, is respected). Vector width does not change results: no floating-point redu
 is vectorised, so every number is computed by the same operations in the same order.
 ``fastmath`` is not used anywhere: results must be reproducible bit for bit.
 
+Small kernels called from a loop (the fuel properties, ``spraysolver.vecmath``) are left
+to LLVM to inline rather than inlined by numba (``inline="always"`` copies the callee's IR
+at every call site, recursively: for the droplet models that took most of a half-minute
+compilation). A call left in a loop keeps it scalar, so LLVM's inlining threshold is raised
+from 225 to ``_INLINE_THRESHOLD``, enough for every such function (the droplet loop then
+compiles in 12 s instead of 31 s and runs faster).
+
 numba's on-disk cache checks only the timestamp of the file that defines a kernel, but the
 stage kernels inline functions from several modules (fluxes, limiters, thermodynamics), so
 an edit there would leave stale machine code in use. The cache therefore lives in a
@@ -58,6 +65,8 @@ if "NUMBA_CACHE_DIR" not in os.environ:
 _MEMORY_CHECKS = 256
 for _option in ("-runtime-memory-check-threshold", "-vectorize-memory-check-threshold"):
     llvm.set_option("spraysolver", f"{_option}={_MEMORY_CHECKS}")
+_INLINE_THRESHOLD = 1000
+llvm.set_option("spraysolver", f"-inline-threshold={_INLINE_THRESHOLD}")
 
 kernel = functools.partial(njit, cache=True, error_model="numpy")
 """Decorator for numba kernels: ``@kernel`` or ``@kernel(inline="always")``."""

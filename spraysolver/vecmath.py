@@ -14,7 +14,12 @@ ch. 11; the argument reductions are those of Cody & Waite 1980):
 * ``exp(x) = 2^k (1 + q(r))`` with ``k = round(x / ln 2)``, ``r = x - k ln 2`` in
   ``[-ln2/2, ln2/2]`` (``ln 2`` split in two parts so that ``k ln2_hi`` is exact) and ``q``
   the Taylor polynomial of ``expm1`` to degree 13 (truncation below 4e-18); ``2^k`` is
-  applied in two factors so that subnormal results and overflow to ``inf`` come out right.
+  applied in two factors so that overflow to ``inf`` comes out right. Results that would
+  be subnormal (``x < ln 2^-1022 = -708.4``) are returned as 0 and never formed: on x86
+  an operation with a subnormal result takes a microcode assist of order a hundred cycles,
+  also in a SIMD lane whose result is discarded (``pow(0, y)`` is ``exp(-inf)``: the
+  Watson latent heat above the critical temperature hit it in every lane), and no
+  quantity of the models comes near 1e-308.
 * ``expm1(x) = (2^k - 1) + 2^k q(r)``, free of cancellation (``= q(r)`` for ``k = 0``).
 * ``log(x) = k ln 2 + log(m)``, ``x = 2^k m`` with ``m`` in ``[sqrt(1/2), sqrt(2))``;
   ``log(1 + f) = f - s (f - 2 R(s^2))`` with ``s = f / (2 + f)`` and ``R`` the atanh series
@@ -26,9 +31,10 @@ ch. 11; the argument reductions are those of Cody & Waite 1980):
   ulp (about 1e-15 for the correlation exponents used here).
 
 Accuracy (``tests/test_vecmath.py``): ``exp``, ``expm1``, ``log``, ``log1p`` within 2 ulp
-of the C library over their whole ranges, special values (``0, inf, nan``, subnormals) as
-IEEE 754 prescribes. Every operation is an IEEE operation in a fixed order (no
-``fastmath``), so a value is the same bit for bit whether it is computed in a SIMD lane or
+of the C library over their whole ranges, special values (``0, inf, nan``, subnormal
+arguments) as IEEE 754 prescribes, apart from the flush of subnormal ``exp`` results.
+Every operation is an IEEE operation in a fixed order (no ``fastmath``), so a value is
+the same bit for bit whether it is computed in a SIMD lane or
 in a scalar remainder loop: results do not depend on where a parcel sits in its array.
 """
 
@@ -96,7 +102,8 @@ _ROUND_BITS = 0x4338000000000000  # the bit pattern of _ROUND
 _MIN_NORMAL = 2.2250738585072014e-308
 _SQRT_HALF_BITS = 0x3FE6A09E667F3BCD  # bits of sqrt(1/2)
 _TWO_54 = 18014398509481984.0
-_EXP_LOW, _EXP_HIGH = -746.0, 710.0  # exp underflows to 0 below, overflows to inf above
+EXP_UNDERFLOW = math.log(2.0**-1022)  # -708.396...: exp of less would be subnormal
+_EXP_HIGH = 710.0  # exp overflows to inf above
 _EXPM1_LOW = -50.0  # expm1(x) rounds to -1 below
 
 
@@ -135,11 +142,13 @@ def _pow2(k):
 
 @kernel
 def exp(x: float) -> float:
-    """e^x (within 2 ulp; 0 below -745.2, inf above 709.8, nan for nan)."""
-    xc = min(max(x, _EXP_LOW), _EXP_HIGH)
+    """e^x (within 2 ulp; inf above 709.8, nan for nan, and 0 below ``EXP_UNDERFLOW``:
+    results that would be subnormal are flushed to zero, see the module docstring)."""
+    xc = min(max(x, EXP_UNDERFLOW), _EXP_HIGH)
     k, r = _reduce(xc)
     half = k >> 1
     y = (1.0 + _expm1_poly(r)) * _pow2(half) * _pow2(k - half)
+    y = 0.0 if x < EXP_UNDERFLOW else y
     return y if x == x else x
 
 

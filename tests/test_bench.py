@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from spraysolver import bench, cli
+from spraysolver.spray.parcels import Parcels
 
 TINY = {"sizes": ((32, 32),), "steps": 2, "baseline_steps": 2, "repeats": 1}
 REQUIRED = {"workload", "value", "unit", "nx", "ny"}
@@ -135,6 +136,15 @@ def test_parcels_record_has_sizes_and_respects_the_memory_bound() -> None:
     assert (record["n_parcels"], record["nx"], record["ny"]) == (300, 16, 16)
     assert record["bytes_state_per_parcel"] <= 120  # the bound on parcel state
     assert record["ns_per_parcel_step"] == pytest.approx(1e9 / record["value"])
+    # the bytes a step must move: every parcel array read, all but count and status written
+    p = Parcels()
+    arrays = [p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status]
+    moved = sum(a.itemsize for a in arrays) + sum(a.itemsize for a in arrays[:6])
+    assert record["bytes_moved_per_parcel_step"] == moved
+    bound = moved / (record["memory_bandwidth_GBps"] * 1e9) * 1e9
+    assert record["bandwidth_bound_ns"] == pytest.approx(bound)
+    assert record["times_bandwidth_bound"] == pytest.approx(record["ns_per_parcel_step"] / bound)
+    assert 0.1 < record["memory_bandwidth_GBps"] < 1e4  # a copy is neither free nor stalled
 
 
 def test_coupled_split_accounts_for_the_whole_step() -> None:

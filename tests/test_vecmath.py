@@ -12,8 +12,14 @@ import pytest
 
 from spraysolver import vecmath
 
+
+def flushed_exp(x, out=None):
+    """``np.exp`` with the documented flush: 0 where the result would be subnormal."""
+    return np.where(x < vecmath.EXP_UNDERFLOW, 0.0, np.exp(x))
+
+
 FUNCTIONS = {
-    "exp": (vecmath.exp, np.exp),
+    "exp": (vecmath.exp, flushed_exp),
     "expm1": (vecmath.expm1, np.expm1),
     "log": (vecmath.log, np.log),
     "log1p": (vecmath.log1p, np.log1p),

@@ -31,14 +31,14 @@ expensive middle one runs in SIMD registers:
 
 * ``sample_gas`` (steps 1): the stencils and the gathers, with their data-dependent
   addresses, one parcel at a time, into small block arrays (they stay in the L1 cache);
-* ``spray.droplet.step_droplets`` (step 2) over the block: the same operations for every
+* ``spray.droplet.droplet_pass`` (step 2) over the block: the same operations for every
   parcel, 8 parcels per AVX-512 instruction;
 * ``deposit_and_move`` (steps 3-4): the scatters, whose targets may collide, one parcel at a
   time.
 
 The interpolation and deposition codes are run-time arguments (their per-parcel branch is
 the same for every parcel: predicted, and negligible next to the droplet step); the model
-codes are compile-time constants (see ``spray.droplet.step_droplets``).
+codes are compile-time constants (see ``spray.droplet.droplet_pass``).
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ import numpy as np
 from spraysolver.coupling.deposition import DEPOSITIONS, PERIODIC, deposit_parcel
 from spraysolver.coupling.interpolation import INTERPOLATIONS, gather, stencil
 from spraysolver.jit import kernel
-from spraysolver.spray.droplet import N_EXCHANGE, as_tuples, step_droplets
+from spraysolver.spray.droplet import N_EXCHANGE, droplet_pass
 from spraysolver.spray.parcels import ALIVE, DEAD
 
 BLOCK = 256
@@ -75,9 +75,9 @@ def parcel_step_kernel(interpolation: str, deposition: str, codes: tuple[int, in
 @cache
 def _parcel_step_for(drag: int, heat: int, evaporation: int):
     """``parcel_step`` compiled for one combination of droplet models: their codes are
-    constants in it (as in ``spray.droplet.droplet_kernel``), the interpolation and
-    deposition codes arguments."""
-    codes = (drag, heat, evaporation)
+    constants in it, passed on as literals to ``spray.droplet.droplet_pass`` (as in
+    ``spray.droplet.droplet_kernel``); the interpolation and deposition codes are
+    arguments."""
 
     @kernel
     def parcel_step(
@@ -101,7 +101,6 @@ def _parcel_step_for(drag: int, heat: int, evaporation: int):
         about to vanish are left out so that a step limit built on it cannot shrink the
         step without bound as they vanish.
         """
-        fuel, carrier = as_tuples(fuel, carrier)
         gas = np.empty((N_GAS, BLOCK))
         saved = np.empty((N_SAVED, BLOCK))
         exchange = np.empty((N_EXCHANGE, BLOCK))
@@ -110,10 +109,10 @@ def _parcel_step_for(drag: int, heat: int, evaporation: int):
             stop = min(start + BLOCK, x.shape[0])
             sample_gas(method, W, thermo, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc,
                        x, y, u, v, d, T, status, start, stop, dt, midpoint, gas, saved)  # fmt: skip
-            step_droplets(
+            droplet_pass(
                 u[start:stop], v[start:stop], d[start:stop], T[start:stop], count[start:stop],
-                gas[0], gas[1], gas[2], gas[3], gas[4], gas[5], dt, fuel, carrier, codes,
-                d2_rate, exchange,
+                gas[0], gas[1], gas[2], gas[3], gas[4], gas[5], dt, fuel, carrier, drag, heat,
+                evaporation, d2_rate, exchange,
             )  # fmt: skip
             shortest = deposit_and_move(kind, S, inv_volume_dt, x0, y0, inv_dx, inv_dy, gx, gy,
                                         nx, ny, bc, hx, hy, x, y, u, v, d, T, status, start,
@@ -131,8 +130,9 @@ def sample_gas(
 ):  # fmt: skip
     """Step 1 for parcels ``start:stop``: the gas at each sampling position into ``gas``
     (``N_GAS`` rows; block index ``p - start``), the position and the state at t_n into
-    ``saved``. A parcel that is not stepped gets the gas of the first interior cell (its
-    droplet step is computed with it and discarded)."""
+    ``saved``. A parcel that is not stepped gets the gas at the origin (its droplet step is
+    computed with it and discarded). The loop has no branch that differs between parcels
+    (LLVM vectorises it, the stencil reads becoming gathers)."""
     two_d = inv_dy != 0.0
     x_wrap = bc[0] == PERIODIC
     y_wrap = two_d and bc[2] == PERIODIC
@@ -141,16 +141,15 @@ def sample_gas(
     R_c, R_v = thermo[0], thermo[2]
     for p in range(start, stop):
         b = p - start
-        live = status[p] == ALIVE and d[p] > 0.0
+        live = (status[p] == ALIVE) & (d[p] > 0.0)
         px, py = x[p], y[p]
-        j0, j1, i0, i1, wy, wx = gy, gy, gx, gx, 0.0, 0.0
-        if live:
-            if midpoint:
-                px = wrap(px + 0.5 * dt * u[p], x0, length_x, x_wrap)
-                if two_d:
-                    py = wrap(py + 0.5 * dt * v[p], y0, length_y, y_wrap)
-            j0, j1, i0, i1, wy, wx = stencil(method, px, py, x0, y0, inv_dx, inv_dy, gx, gy,
-                                             nx, ny)  # fmt: skip
+        if midpoint:
+            px = wrap(px + 0.5 * dt * u[p], x0, length_x, x_wrap)
+            if two_d:
+                py = wrap(py + 0.5 * dt * v[p], y0, length_y, y_wrap)
+        # a parcel not stepped samples at the origin (its position need not be finite)
+        j0, j1, i0, i1, wy, wx = stencil(method, px if live else x0, py if live else y0, x0,
+                                         y0, inv_dx, inv_dy, gx, gy, nx, ny)  # fmt: skip
         rho_g = gather(W[0], j0, j1, i0, i1, wy, wx)
         p_g = gather(W[3], j0, j1, i0, i1, wy, wx)
         Y_g = gather(W[4], j0, j1, i0, i1, wy, wx)

@@ -105,6 +105,7 @@ import functools
 import math
 
 import numpy as np
+from numba import literally
 
 from spraysolver import vecmath
 from spraysolver.jit import kernel
@@ -164,13 +165,13 @@ def resolve_models(drag: str, heat: str, evaporation: str) -> tuple[int, int, in
     return codes[0], codes[1], codes[2]
 
 
-@kernel(inline="always")
+@kernel
 def droplet_mass(d: float, T: float, fuel: np.ndarray) -> float:
     """m = rho_l(T) pi d^3 / 6 (kg)."""
     return liquid_density(T, fuel) * _PI6 * d * d * d
 
 
-@kernel(inline="always")
+@kernel
 def drag_factor(kind: int, Re: float) -> float:
     """f(Re) = C_D Re / 24 for the ``DRAG`` code ``kind`` (0 for ``none``)."""
     if kind == 1:
@@ -182,7 +183,7 @@ def drag_factor(kind: int, Re: float) -> float:
     return 0.0
 
 
-@kernel(inline="always")
+@kernel
 def film_correction(B: float, ln1p_B: float) -> float:
     """Abramzon-Sirignano F(B) = (1 + B)^0.7 ln(1 + B) / B (-> 1 as B -> 0), given
     ``ln1p_B = ln(1 + B)``."""
@@ -191,7 +192,7 @@ def film_correction(B: float, ln1p_B: float) -> float:
     return vecmath.exp(0.7 * ln1p_B) * ln1p_B / B
 
 
-@kernel(inline="always")
+@kernel
 def blowing_factor(beta: float) -> tuple[float, float, float]:
     """``(b, db/dbeta, B_T)`` for ``b = beta / (exp(beta) - 1) = ln(1 + B_T)/B_T`` with
     ``beta = ln(1 + B_T)`` (``b -> 1``, ``db/dbeta -> -1/2`` as ``beta -> 0``)."""
@@ -203,7 +204,7 @@ def blowing_factor(beta: float) -> tuple[float, float, float]:
     return b, (1.0 - b * (1.0 + B_T)) * inv_B_T, B_T
 
 
-@kernel(inline="always")
+@kernel
 def surface_mass_fraction(T: float, p: float, fuel: np.ndarray, carrier: np.ndarray):
     """``(Y_s, dY_s/dT)``: Y_s from Raoult's law ``X_s = min(p_sat(T)/p, X_MAX)`` for a
     single-component liquid, and its temperature derivative (0 where X_s is capped)."""
@@ -218,7 +219,7 @@ def surface_mass_fraction(T: float, p: float, fuel: np.ndarray, carrier: np.ndar
     return a * inv_den, fuel[W_V] * carrier[C_W] * dX * inv_den * inv_den
 
 
-@kernel(inline="always")
+@kernel
 def nusselt_sweep(Nu, Nu0, cpv_M, k):
     """One fixed-point sweep of the Abramzon-Sirignano ``Nu* = 2 + (Nu0 - 2)/F(B_T)`` with
     ``ln(1 + B_T) = cp_v M / (k Nu*)``, from the estimate ``Nu``."""
@@ -440,19 +441,23 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     return u_new, v_new, d_new, T_new, m_evap, px, py, energy, -q
 
 
-@kernel(inline="always")
-def step_droplets(
-    u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, codes, d2_rate, exchange
-):
-    """The loop of ``advance_droplets`` (same arguments; ``fuel``, ``carrier`` as tuples,
-    ``codes`` a constant tuple), for the kernels that inline it.
+@kernel
+def droplet_pass(
+    u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, drag, heat,
+    evaporation, d2_rate, exchange,
+):  # fmt: skip
+    """The loop of ``advance_droplets`` (same arguments, the model codes as three integers
+    that must be compile-time constants: ``droplet_kernel`` and the parcel step pass their
+    own constants, so that a kernel is compiled once per combination of models).
 
-    This is the loop that must run in SIMD registers: the model codes are compile-time
-    constants (``droplet_kernel``), so that the models not chosen are compiled out instead
-    of evaluated and discarded in every lane; the droplet step is computed for every parcel
+    This is the loop that must run in SIMD registers: the model codes are literals
+    (``numba.literally``), so that the models not chosen are compiled out instead of
+    evaluated and discarded in every lane; the droplet step is computed for every parcel
     and kept where ``d > 0`` (no branch a lane could not take); and every function it calls
     is plain arithmetic (``spraysolver.vecmath``).
     """
+    codes = (literally(drag), literally(heat), literally(evaporation))
+    fuel, carrier = as_tuples(fuel, carrier)
     for i in range(u.size):
         live = d[i] > 0.0
         res = droplet_step(
@@ -473,15 +478,15 @@ def step_droplets(
 
 @functools.cache
 def droplet_kernel(drag: int, heat: int, evaporation: int):
-    """``advance_droplets`` compiled for one combination of model codes, which are
-    constants in it (numba freezes the closure's numbers; its on-disk cache keys on them)."""
-    codes = (drag, heat, evaporation)
+    """``advance_droplets`` for one combination of model codes, a kernel callable from
+    Python without the cost of ``numba.literally`` at every call (a failed typing attempt,
+    milliseconds): its codes are numbers of the closure, which numba types as literals and
+    its on-disk cache keys on."""
 
     @kernel
     def advance(u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, K, exchange):
-        fuel, carrier = as_tuples(fuel, carrier)
-        step_droplets(u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier,
-                      codes, K, exchange)  # fmt: skip
+        droplet_pass(u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier,
+                     drag, heat, evaporation, K, exchange)  # fmt: skip
 
     return advance
 

@@ -1,8 +1,9 @@
 """Liquid fuels and the carrier-gas film properties the droplet models need.
 
 A fuel is a frozen :class:`Fuel` (plain numbers, validated) whose :attr:`Fuel.params` float64
-array is what numba kernels take; every property is a ``@kernel(inline="always")`` function of
-``(T, params)``. Index constants (``W_V``, ``T_BOIL``, ...) name the slots of ``params``.
+array (or its tuple, ``spray.droplet.as_tuples``) is what numba kernels take; every property
+is a small ``@kernel`` function of ``(T, params)``, inlined by LLVM (``spraysolver.jit``).
+Index constants (``W_V``, ``T_BOIL``, ...) name the slots of ``params``.
 
 Correlations (T in K, SI results):
 
@@ -35,7 +36,7 @@ Correlations (T in K, SI results):
   (air: 1.716e-5 Pa s, 273.15 K, S = 110.4 K; White, *Viscous Fluid Flow*, 3rd ed.,
   Table 1-2); conductivity ``k = mu cp / Pr`` with a constant Prandtl number.
 
-The kernels are written for the vectorised droplet loop (``spray.droplet.step_droplets``):
+The kernels are written for the vectorised droplet loop (``spray.droplet.droplet_pass``):
 ``exp``, ``log`` and powers come from ``spraysolver.vecmath``, and a division by a
 combination of constants is written as a product with its reciprocal (computed once,
 outside the parcel loop, by LLVM), since a division costs several multiplications.
@@ -285,27 +286,27 @@ AIR = Carrier()
 _LN10 = math.log(10.0)
 
 
-@kernel(inline="always")
+@kernel
 def liquid_density(T: float, fuel: np.ndarray) -> float:
     """rho_l(T) (kg m-3), DIPPR-105 ``A / B^(1 + (1 - T/C)^D)``, as
     ``A exp(-(1 + e) ln B)`` with ``e = density_exponent(T)``."""
     return density_from_exponent(density_exponent(T, fuel), fuel)
 
 
-@kernel(inline="always")
+@kernel
 def density_exponent(T: float, fuel: np.ndarray) -> float:
     """``e = (1 - T/C)^D`` of DIPPR-105 (``1 - T/C`` clipped at 0): ``rho_l = A B^-(1 + e)``,
     so that a density ratio ``rho_l(T1)/rho_l(T2) = exp((e2 - e1) ln B)`` needs no power."""
     return vecmath.pow(max(1.0 - T * (1.0 / fuel[RHO_C]), 0.0), fuel[RHO_D])
 
 
-@kernel(inline="always")
+@kernel
 def density_from_exponent(e: float, fuel: np.ndarray) -> float:
     """rho_l (kg m-3) from ``e = density_exponent(T)``: ``A exp(-(1 + e) ln B)``."""
     return fuel[RHO_A] * vecmath.exp(-(1.0 + e) * fuel[LN_RHO_B])
 
 
-@kernel(inline="always")
+@kernel
 def liquid_heat_capacity(T: float, fuel: np.ndarray) -> float:
     """cp_l(T) (J kg-1 K-1), quartic polynomial in T."""
     # scalar reads, not a slice: a view of ``fuel`` would cost two atomic reference-count
@@ -314,14 +315,14 @@ def liquid_heat_capacity(T: float, fuel: np.ndarray) -> float:
     return fuel[c] + T * (fuel[c + 1] + T * (fuel[c + 2] + T * (fuel[c + 3] + T * fuel[c + 4])))
 
 
-@kernel(inline="always")
+@kernel
 def latent_heat(T: float, fuel: np.ndarray) -> float:
     """L(T) (J kg-1), Watson: ``L_ref ((T_c - T)/(T_c - T_ref))^n``, 0 for T >= T_c."""
     ratio = max(fuel[T_CRIT] - T, 0.0) * (1.0 / (fuel[T_CRIT] - fuel[T_L_REF]))
     return fuel[L_REF] * vecmath.pow(ratio, fuel[WATSON_N])
 
 
-@kernel(inline="always")
+@kernel
 def saturation_pressure(T: float, fuel: np.ndarray) -> float:
     """p_sat(T) (Pa): Antoine ``10^(A - B/(T + C))`` or Clausius-Clapeyron about T_boil."""
     if fuel[PSAT_MODEL] == PSAT_ANTOINE:
@@ -329,7 +330,7 @@ def saturation_pressure(T: float, fuel: np.ndarray) -> float:
     return P_ATM * vecmath.exp(fuel[CLAUSIUS_A] * (1.0 / fuel[T_BOIL] - 1.0 / T))
 
 
-@kernel(inline="always")
+@kernel
 def saturation_slope(T: float, fuel: np.ndarray) -> float:
     """d ln(p_sat)/dT (K-1) of ``saturation_pressure``: ``ln 10 B/(T + C)^2`` (Antoine) or
     ``L(T_b) W_v/(R T^2)`` (Clausius-Clapeyron)."""
@@ -339,7 +340,7 @@ def saturation_slope(T: float, fuel: np.ndarray) -> float:
     return fuel[CLAUSIUS_A] / (T * T)
 
 
-@kernel(inline="always")
+@kernel
 def saturation_temperature(p_sat: float, fuel: np.ndarray) -> float:
     """The inverse of ``saturation_pressure``: the temperature (K) at which it equals
     ``p_sat`` (Pa), e.g. the boiling point at pressure ``p_sat``."""
@@ -348,14 +349,14 @@ def saturation_temperature(p_sat: float, fuel: np.ndarray) -> float:
     return 1.0 / (1.0 / fuel[T_BOIL] - vecmath.log(p_sat / P_ATM) / fuel[CLAUSIUS_A])
 
 
-@kernel(inline="always")
+@kernel
 def liquid_enthalpy(T: float, fuel: np.ndarray) -> float:
     """h_l(T) = cp_v T - L(T) (J kg-1): the liquid enthalpy consistent with the gas model's
     vapour enthalpy ``h_v = cp_v T`` (zero at 0 K), so that ``h_v - h_l = L``."""
     return fuel[CP_V] * T - latent_heat(T, fuel)
 
 
-@kernel(inline="always")
+@kernel
 def binary_diffusivity(T: float, p: float, fuel: np.ndarray, carrier: np.ndarray) -> float:
     """D_vc(T, p) (m2 s-1), Fuller, Schettler & Giddings (1966), T in K, p in Pa."""
     M_vc = 2.0e3 / (1.0 / fuel[W_V] + 1.0 / carrier[C_W])  # g mol-1 from kg mol-1
@@ -364,7 +365,7 @@ def binary_diffusivity(T: float, p: float, fuel: np.ndarray, carrier: np.ndarray
     return 1.43e-2 * T_175 / (p * math.sqrt(M_vc) * s * s)
 
 
-@kernel(inline="always")
+@kernel
 def film_density_diffusivity(T: float, Y: float, fuel: np.ndarray, carrier: np.ndarray) -> float:
     """``rho D`` (kg m-1 s-1) of the vapour-carrier film at ``T`` (K) and vapour mass fraction
     ``Y``: the ideal-gas density ``p / (R T ((1 - Y)/W_c + Y/W_v))`` times the Fuller
@@ -378,7 +379,7 @@ def film_density_diffusivity(T: float, Y: float, fuel: np.ndarray, carrier: np.n
     return coefficient * math.sqrt(T * math.sqrt(T)) / inv_W
 
 
-@kernel(inline="always")
+@kernel
 def carrier_viscosity(T: float, carrier: np.ndarray) -> float:
     """mu(T) (Pa s), Sutherland's law."""
     T0 = carrier[C_T_MU]
@@ -387,7 +388,7 @@ def carrier_viscosity(T: float, carrier: np.ndarray) -> float:
     return coefficient * T * math.sqrt(T) / (T + S)
 
 
-@kernel(inline="always")
+@kernel
 def film_conductivity(mu: float, cp: float, carrier: np.ndarray) -> float:
     """k = mu cp / Pr (W m-1 K-1)."""
     return mu * cp / carrier[C_PR]
