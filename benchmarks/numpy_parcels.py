@@ -2,7 +2,7 @@
 
 What it is
     A whole-array (vectorised) NumPy version of exactly the work of
-    ``spraysolver.coupling.parcel_step.parcel_step_kernel("linear", "linear")`` for the
+    ``spraysolver.coupling.parcel_step.parcel_step_kernel("linear", "linear", codes)`` for the
     benchmark configuration: a 2D periodic box, Schiller-Naumann drag, Ranz-Marshall heating
     and Spalding evaporation. No numba, no spraysolver kernels, no Python loop over parcels:
     every formula acts on whole arrays of parcels (blocks of ``CHUNK`` parcels, so that the

@@ -1,4 +1,4 @@
-"""One fused pass over the parcels: gas -> parcel interpolation, droplet step, deposition, move.
+"""The parcel step: gas -> parcel interpolation, droplet step, deposition, move.
 
 For each live parcel ``p`` (Crowe, Sharma & Stock 1977, the particle-source-in-cell method):
 
@@ -29,8 +29,8 @@ is given, so the gas receives exactly what the parcels lose: summed over cells,
 The pass runs over blocks of ``BLOCK`` parcels, in three loops per block, so that the
 expensive middle one runs in SIMD registers:
 
-* ``sample_gas`` (steps 1): the stencils and the gathers, with their data-dependent
-  addresses, one parcel at a time, into small block arrays (they stay in the L1 cache);
+* ``sample_gas`` (step 1): the stencils and the gathers, with their data-dependent
+  addresses, into small block arrays (they stay in the L1 cache);
 * ``spray.droplet.droplet_pass`` (step 2) over the block: the same operations for every
   parcel, 8 parcels per AVX-512 instruction;
 * ``deposit_and_move`` (steps 3-4): the scatters, whose targets may collide, one parcel at a
