@@ -280,3 +280,25 @@ def test_params_tuples_hold_every_slot_and_wrong_arrays_are_refused():
     one = (np.array([x]) for x in (1.0, 0.0, 30e-6, 300.0, 1.0))
     with pytest.raises(ValueError, match="Fuel.params"):
         advance_droplets(*one, *g, 1e-5, fp[:-1], CARRIER, codes, 0.0, np.zeros((5, 1)))
+
+
+def test_the_droplet_pass_is_vectorised_without_libm_calls():
+    """The parcel step's cost is this loop: it must compile to packed (SIMD) divisions,
+    which scalar code never uses, and call no C-library transcendental (a call keeps a loop
+    scalar; ``spraysolver.vecmath`` exists to avoid them). Compiled afresh (the on-disk cache
+    keeps no assembly to inspect)."""
+    import re
+
+    import numba
+
+    from spraysolver.spray.droplet import droplet_pass
+
+    fresh = numba.njit(error_model="numpy")(droplet_pass.py_func)
+    n = 16
+    state = [np.full(n, x) for x in (5.0, 0.0, 30e-6, 300.0, 1.0)]
+    fresh(*state, *gas(n=n), 1e-5, FUELS["n-heptane"].params, CARRIER,
+          *resolve_models("schiller-naumann", "ranz-marshall", "spalding"), 0.0,
+          np.zeros((5, n)))  # fmt: skip
+    asm = fresh.inspect_asm(fresh.signatures[0])
+    assert re.search(r"\bv?divpd\s", asm)
+    assert not re.search(r"\$(exp|expm1|log|log1p|pow|cbrt)(@PLT)?\b", asm)
