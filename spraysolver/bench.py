@@ -505,7 +505,7 @@ def parcels_workload(
     *, nx: int = 256, ny: int = 256, n_parcels: int = 1_000_000, steps: int = 3,
     repeats: int = 3, baseline_steps: int = 1,
 ) -> Iterator[Result]:  # fmt: skip
-    """One fused parcel step: linear interpolation, Schiller-Naumann drag, Spalding
+    """One parcel step: linear interpolation, Schiller-Naumann drag, Spalding
     evaporation, Ranz-Marshall heating, linear (CIC) deposition, move; numba kernel vs the
     plain-NumPy version of the same work (``benchmarks/numpy_parcels.py``).
 

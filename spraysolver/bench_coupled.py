@@ -6,7 +6,7 @@ decaying from the injection speed), so that every step does full-size work from 
 Each step of ``Simulation.step`` is timed and split by wrapping the parts it calls:
 
 * ``gas``: both gas half steps of the Strang splitting (``Gas.advance``);
-* ``parcels``: the fused parcel kernel (interpolation, droplet ODEs, deposition, motion);
+* ``parcels``: the parcel kernel (interpolation, droplet ODEs, deposition, motion);
 * ``boundaries``: parcel boundary conditions and compaction; ``injection``: the injector;
 * ``dt``: the time-step computation (``Simulation.stable_dt``), done once per step;
 * ``other``: the rest (midpoint gas state, ``U += S dt``, Python overhead).

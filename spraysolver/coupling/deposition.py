@@ -239,7 +239,7 @@ def deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, 
 @kernel(inline="always")
 def deposit_parcel(kind, A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy):
     """Deposit one parcel's ``amount`` (a tuple, one value per component of ``A``) by
-    ``DEPOSITIONS`` code ``kind`` (a constant in fused kernels, so the branches fold away);
+    ``DEPOSITIONS`` code ``kind`` (the same for every parcel of a step: a predicted branch);
     ``hx``, ``hy`` are read by ``epanechnikov`` only."""
     if kind == 0:
         deposit_nearest(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)

@@ -12,7 +12,7 @@ Two methods (registry ``INTERPOLATIONS``):
   at the wall, an outflow's copies make the field flat, periodic ghosts continue the field.
 
 Both methods are one per-parcel *stencil* (two rows, two columns and the weights
-``(wy, wx)``) and one ``gather`` of a field on it, so a fused parcel kernel computes the
+``(wy, wx)``) and one ``gather`` of a field on it, so the parcel step computes the
 stencil once and gathers several fields with it. A ``cell`` stencil is the degenerate one
 (equal rows, equal columns, zero weights): ``gather`` then returns the cell value exactly.
 
@@ -99,7 +99,7 @@ def linear_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny):
 
 @kernel(inline="always")
 def stencil(method, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny):
-    """The stencil of ``INTERPOLATIONS`` code ``method`` (a constant in fused kernels)."""
+    """The stencil of ``INTERPOLATIONS`` code ``method`` (the same for every parcel)."""
     if method == 1:
         return linear_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny)
     return cell_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny)
