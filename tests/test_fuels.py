@@ -85,6 +85,30 @@ def test_liquid_enthalpy_definition():
     assert fl.liquid_enthalpy(T, p) == fuel.cp_vapour * T - fl.latent_heat(T, p)
 
 
+@pytest.mark.parametrize("name", sorted(FUELS))
+def test_film_density_diffusivity_is_density_times_fuller_and_pressure_free(name):
+    """``film_density_diffusivity`` is written with the pressure cancelled: it must equal the
+    ideal-gas film density times ``binary_diffusivity`` at any pressure (round-off: a few
+    ulp from the rearranged products, bound 1e-14)."""
+    fuel = FUELS[name]
+    for T, Y in ((300.0, 0.0), (450.0, 0.3), (800.0, 0.9)):
+        for pressure in (2e4, 1e5, 3e6):
+            inv_W = (1.0 - Y) / AIR.molar_mass + Y / fuel.molar_mass
+            rho = pressure / (R_UNIVERSAL * inv_W * T)
+            D = fl.binary_diffusivity(T, pressure, fuel.params, AIR.params)
+            value = fl.film_density_diffusivity(T, Y, fuel.params, AIR.params)
+            assert value == pytest.approx(rho * D, rel=1e-14)
+
+
+def test_sutherland_in_its_textbook_form():
+    """The kernel folds the constants of ``mu_ref (T/T0)^1.5 (T0 + S)/(T + S)`` into one
+    coefficient; the textbook form, written here, agrees to round-off (bound 1e-14)."""
+    T0, S = AIR.T_mu_ref, AIR.sutherland
+    for T in (200.0, 300.0, 1000.0, 2500.0):
+        textbook = AIR.mu_ref * (T / T0) ** 1.5 * (T0 + S) / (T + S)
+        assert fl.carrier_viscosity(T, AIR.params) == pytest.approx(textbook, rel=1e-14)
+
+
 def test_carrier_viscosity_of_air():
     """Sutherland's law against air at 300 K: 1.846e-5 Pa s (Incropera, Table A.4)."""
     assert fl.carrier_viscosity(300.0, AIR.params) == pytest.approx(1.846e-5, rel=5e-3)
