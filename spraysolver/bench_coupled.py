@@ -70,7 +70,7 @@ def coupled_workload(
     *, nx: int = 256, ny: int = 256, n_parcels: int = 1_000_000, steps: int = 3
 ) -> Iterator[Result]:
     """The coupled step of spray-jet-2d at ``nx x ny`` with ``n_parcels`` parcels."""
-    from spraysolver.config import load_case
+    from spraysolver.case.load import load_case
     from spraysolver.coupling.deposition import DEPOSITIONS, deposit
     from spraysolver.simulation import Simulation
 

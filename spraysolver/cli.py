@@ -153,15 +153,15 @@ def _campaign(args: argparse.Namespace) -> int:
 def _campaign_run(args: argparse.Namespace) -> int:
     import time
 
+    from spraysolver.campaign.jobs import CAMPAIGN_NC
     from spraysolver.campaign.runner import (
-        CAMPAIGN_NC,
         CampaignInterrupted,
         Progress,
         default_workers,
         run_campaign,
     )
     from spraysolver.campaign.schema import load_campaign
-    from spraysolver.config import ConfigError
+    from spraysolver.case.errors import ConfigError
 
     campaign, case_dir = load_campaign(args.campaign_file)
     path = args.campaign_file
@@ -202,7 +202,8 @@ def _campaign_run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from spraysolver.config import ConfigError, load_case
+    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.load import load_case
     from spraysolver.dirlock import DirectoryLock
     from spraysolver.output import OUTPUT_FILES
 
@@ -258,7 +259,7 @@ def check_out_path(path: Path, option: str) -> None:
     """Refuse an output path that is not UTF-8, or too long for the file system, in one line
     (its files' names must also fit; every name is encoded as UTF-8 in ``run.json`` and
     the netCDF attributes)."""
-    from spraysolver.config import ConfigError
+    from spraysolver.case.errors import ConfigError
 
     text = str(path)
     try:
@@ -278,11 +279,12 @@ def check_out_path(path: Path, option: str) -> None:
 
 
 def _check_disk(case, out_dir: Path) -> None:
-    """Refuse a run whose outputs (``config.output_bytes``, with the margin of
+    """Refuse a run whose outputs (``case.rules.output_bytes``, with the margin of
     ``output.ensure_space``) would not fit twice in the free space where ``out_dir`` is:
     each output is written to a copy of the file, renamed over it when complete, so the
     last output needs the whole file twice."""
-    from spraysolver.config import ConfigError, output_bytes, outputs_of
+    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.rules import output_bytes, outputs_of
     from spraysolver.output import SPACE_MARGIN
 
     stat = os.statvfs(out_dir)
@@ -304,7 +306,7 @@ REPLACED_RUN = ".replaced-run"
 def _check_writable(out_dir: Path) -> None:
     """Refuse (exit 2, nothing written) an output directory that cannot be created or
     written: create it if needed and write and remove a probe file."""
-    from spraysolver.config import ConfigError
+    from spraysolver.case.errors import ConfigError
 
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(out_dir, "", "exists and is not a directory")
@@ -385,8 +387,8 @@ def _put_back(out_dir: Path, backup: Path) -> None:
 
 
 def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
+    from spraysolver.case.errors import ConfigError
     from spraysolver.checkpoint import CHECKPOINT_FILE
-    from spraysolver.config import ConfigError
     from spraysolver.simulation import Simulation
 
     if not (out_dir / CHECKPOINT_FILE).is_file():
@@ -410,7 +412,7 @@ def _verify_completed(out_dir: Path, case) -> None:
     records), so that "nothing to do" is never said of damaged or foreign files; exit 2
     (``ConfigError``) if they fail."""
     from spraysolver import checkpoint
-    from spraysolver.config import ConfigError
+    from spraysolver.case.errors import ConfigError
 
     case_toml = case.to_toml()
     try:
@@ -439,8 +441,8 @@ def _completed(out_dir: Path, case) -> bool:
 
 
 def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) -> int:
+    from spraysolver.case.errors import ConfigError
     from spraysolver.checkpoint import CheckpointError
-    from spraysolver.config import ConfigError
     from spraysolver.simulation import Interrupted, RunFailure
 
     try:
@@ -467,7 +469,7 @@ def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) 
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from spraysolver.config import load_case
+    from spraysolver.case.load import load_case
 
     case = load_case(args.case_dir, args.overrides)
     cells = case.mesh.nx * (case.mesh.ny or 1)
@@ -493,7 +495,10 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        from spraysolver.config import ConfigError  # imports numba and llvmlite
+        from spraysolver.case.errors import ConfigError
+
+        if args.verb != "validate":  # checking a case needs no kernel
+            import spraysolver.case.build  # noqa: F401 - imports numba and llvmlite
     except (ImportError, OSError, MemoryError) as err:
         reason = f"{type(err).__name__}: {err}".split(". ")[0]
         print(f"spraysolver: error: cannot load the numerical kernels (numba/llvmlite: "

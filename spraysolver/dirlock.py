@@ -18,7 +18,7 @@ import fcntl
 import os
 from pathlib import Path
 
-from spraysolver.config import ConfigError
+from spraysolver.case.errors import ConfigError
 
 
 class DirectoryLock:

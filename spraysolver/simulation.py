@@ -1,8 +1,8 @@
-"""A run: build the objects a case describes, step them to the end time, stream the outputs."""
+"""A run: step the objects a case describes (built by ``case.build``) to the end time, and
+stream the outputs."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import signal
@@ -16,14 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from spraysolver import __version__, checkpoint, spray_case
-from spraysolver.config import AIR, Case, DensityWave, Riemann, State, Uniform
-from spraysolver.coupling.exchange import Coupler
-from spraysolver.gas import initial
-from spraysolver.gas.boundaries import BoundaryCondition
-from spraysolver.gas.solver import Gas
-from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y, Mixture
-from spraysolver.grid import Grid
+from spraysolver import __version__, checkpoint
+from spraysolver.case.build import build
+from spraysolver.case.schema import AIR, Case
+from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y
 from spraysolver.output import (
     FIELDS_FILE,
     LAST_GOOD_FILE,
@@ -32,7 +28,6 @@ from spraysolver.output import (
     ParcelWriter,
     write_run_json,
 )
-from spraysolver.spray.fuels import FUELS, Carrier
 
 TIME_TOLERANCE = 1e-9
 """A step that would end within this fraction of dt before an output time is stretched to it."""
@@ -99,47 +94,14 @@ class RunResult:
     outputs: int
 
 
-def primitive_state(state: State, mixture: Mixture) -> initial.PrimitiveState:
-    """``(rho, u, v, p, Y)`` of a case-file state, converting ``T`` to ``p = rho R(Y) T``."""
-    p = (
-        state.p
-        if state.p is not None
-        else state.rho * mixture.gas_constant(state.Y_vapor) * state.T
-    )
-    return (state.rho, state.u, state.v, p, state.Y_vapor)
-
-
 class Simulation:
     """The objects of one case, and the loop that advances them."""
 
     def __init__(self, case: Case) -> None:
         self.case = case
-        mesh = case.mesh
-        y = mesh.y if mesh.y is not None else [0.0, 1.0]
-        self.grid = Grid(mesh.dim, mesh.nx, mesh.ny or 1, mesh.x[0], mesh.x[1], y[0], y[1])
-        gas_cfg = case.gas
-        if case.spray is not None:  # the vapour is the fuel's (same cp_v as the droplet model)
-            fuel = spray_case.build_fuel(case.spray)
-        else:  # a passive vapour: n-heptane's transport properties, [gas.vapor]'s W and cp
-            fuel = dataclasses.replace(
-                FUELS["n-heptane"], molar_mass=gas_cfg.vapor.molar_mass, cp_vapour=gas_cfg.vapor.cp
-            )
-        vapor = (fuel.molar_mass, fuel.cp_vapour)
-        self.mixture = Mixture.from_species(gas_cfg.carrier.molar_mass, gas_cfg.carrier.cp, *vapor)
-        self.carrier = Carrier.from_gas_constant(self.mixture.R_c, self.mixture.cv_c)
-        boundaries = self._boundaries()
-        self.gas = Gas(
-            self.grid,
-            self.mixture,
-            boundaries,
-            flux=gas_cfg.flux,
-            reconstruction=gas_cfg.reconstruction,
-            integrator=case.time.integrator,
-            transport=gas_cfg.transport,
-            fuel=fuel.params,
-            carrier=self.carrier.params,
-        )
-        self._initialise()
+        built = build(case)
+        self.grid, self.mixture, self.carrier = built.grid, built.mixture, built.carrier
+        self.gas, self.spray, self.coupler = built.gas, built.spray, built.coupler
         self.time = 0.0
         self.steps = 0
         self.parcel_steps = 0
@@ -154,38 +116,6 @@ class Simulation:
         self._good_U = self.gas.U.copy()  # the state at the start of the current step
         self._good_time: float | None = None
         self._stop: _StopOnSignal | None = None
-        self.spray = self.coupler = None
-        if case.spray is not None:
-            kinds = {side: bc.kind for side, bc in boundaries.items()}
-            self.spray = spray_case.build_spray(case, self.grid, self.carrier, kinds)
-            c = case.coupling
-            self.coupler = Coupler(
-                self.gas, kinds, c.interpolation, c.deposition, c.bandwidth, c.bandwidth_unit,
-                c.splitting, c.two_way,
-            )  # fmt: skip
-
-    def _boundaries(self) -> dict[str, BoundaryCondition]:
-        sides = {}
-        for name in ("x_low", "x_high", "y_low", "y_high"):
-            side = getattr(self.case.boundary, name)
-            if side is None:
-                sides[name] = BoundaryCondition("periodic")
-            elif side.type == "inflow":
-                sides[name] = BoundaryCondition("inflow", primitive_state(side, self.mixture))
-            else:
-                sides[name] = BoundaryCondition(side.type)
-        return sides
-
-    def _initialise(self) -> None:
-        init, U, grid, mix = self.case.initial, self.gas.U, self.grid, self.mixture
-        if isinstance(init, Uniform):
-            initial.uniform(U, grid, mix, primitive_state(init, mix))
-        elif isinstance(init, Riemann):
-            left, right = primitive_state(init.left, mix), primitive_state(init.right, mix)
-            initial.riemann(U, grid, mix, left, right, init.axis, init.position)
-        elif isinstance(init, DensityWave):
-            state = primitive_state(init, mix)
-            initial.density_wave(U, grid, mix, state, init.amplitude, tuple(init.wavenumber))
 
     # ------------------------------------------------------------------ stepping
 
@@ -348,10 +278,10 @@ class Simulation:
             "dim": g.dim,
             "dx": g.dx,
             "parcel_rule": self.case.parcels.rule if self.spray is not None else "none",
-            "n_parcels_target": spray_case.n_parcels_target(self.case),
+            "n_parcels_target": self.case.n_parcels_target(),
         }
         if self.spray is not None:
-            rule = spray_case.scaling_rule(self.case.parcels)
+            rule = self.case.parcels.scaling_rule()
             attrs["parcel_exponent_b"] = rule.exponent_b(g.dim)
             attrs["parcel_sampling"] = self.case.parcels.sampling
             attrs["fuel"] = self.spray.fuel.name

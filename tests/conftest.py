@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spraysolver.config import load_case, validate_case
+from spraysolver.case.load import load_case, validate_case
 from spraysolver.simulation import Simulation
 
 REPO = Path(__file__).resolve().parents[1]

@@ -18,7 +18,8 @@ import xarray as xr
 
 from spraysolver import cli
 from spraysolver.campaign import metrics
-from spraysolver.campaign.runner import JobResult, jobs_of, run_campaign
+from spraysolver.campaign.jobs import JobResult, jobs_of
+from spraysolver.campaign.runner import run_campaign
 from spraysolver.campaign.schema import load_campaign
 
 CASE = Path(__file__).resolve().parents[1] / "cases" / "evaporating-cloud-1d"
@@ -89,11 +90,17 @@ BAD = [
     (edit(("levels =", "levelz =")), "levelz", "unknown key"),
     (edit(("[16, 32]", "[32, 16]")), "levels", "increase"),
     (edit(("nx = 64", "nx = 48")), "reference.nx", "integer multiple"),
-    (edit(('rule = "power"\nexponent = 1.0\nn_ref = 64', 'rule = "power"\nn_ref = 64')),
-     "rule[0].exponent", "required"),  # fmt: skip
+    (
+        edit(('rule = "power"\nexponent = 1.0\nn_ref = 64', 'rule = "power"\nn_ref = 64')),
+        "rule[0].exponent",
+        "required",
+    ),  # fmt: skip
     (edit(('field = "Y_vapor"', 'field = "Y_vap"')), "metric[0].field", '"Y_vapor"'),
-    (edit(('field = "Y_vapor"', 'field = "Y_vapor"\nseries = "liquid_mass"')), "metric[0]",
-     "exactly one"),  # fmt: skip
+    (
+        edit(('field = "Y_vapor"', 'field = "Y_vapor"\nseries = "liquid_mass"')),
+        "metric[0]",
+        "exactly one",
+    ),  # fmt: skip
     (edit(('"time.end" = 1e-4', '"mesh.nx" = 8')), 'set."mesh.nx"', "set by the campaign"),
     (edit(('"time.end" = 1e-4', '"time.end" = -1.0')), "case", "time.end"),
     (edit(("seeds = 2\nset", "seeds = 0\nset")), "seeds", ">= 1"),
@@ -101,16 +108,29 @@ BAD = [
     (edit(('name = "ppc"', 'name = "b1"')), "rule[1].name", "twice"),
     (edit(('name = "ppc"', 'name = "a/b"')), "rule[1].name", "letters, digits"),
     (edit((f'case = "{CASE}"', 'case = "no-such-case"')), "case", "not a directory"),
-    (edit(("n_ref = 64\nnx_ref = 16\n\n[[rule]]", "n_ref = 0\nnx_ref = 16\n\n[[rule]]")),
-     "rule[0].n_ref", "> 0"),  # fmt: skip
+    (
+        edit(("n_ref = 64\nnx_ref = 16\n\n[[rule]]", "n_ref = 0\nnx_ref = 16\n\n[[rule]]")),
+        "rule[0].n_ref",
+        "> 0",
+    ),  # fmt: skip
     ("levels = [16, \n", "levels", "not valid TOML"),
     (edit(('name = "ppc"', 'name = "ppc"\nlevels = [16, 64]')), "rule[1].levels", "some of"),
     (edit(('name = "ppc"', 'name = "ppc"\nlevels = [32, 16]')), "rule[1].levels", "increasing"),
-    (edit(('set = { "time.end" = 1e-4, "output.interval" = 5e-5 }', "set = 3")), "set",
-     "a table of case keys"),  # fmt: skip
-    (edit(('n_ref = 128\nnx_ref = 16\nseeds = 2', 'n_ref = 128\nnx_ref = 16\nseeds = 2\n'
-           'set = { "coupling.deposition" = "cubic" }')), "reference",
-     "coupling.deposition"),  # fmt: skip
+    (
+        edit(('set = { "time.end" = 1e-4, "output.interval" = 5e-5 }', "set = 3")),
+        "set",
+        "a table of case keys",
+    ),  # fmt: skip
+    (
+        edit(
+            (
+                "n_ref = 128\nnx_ref = 16\nseeds = 2",
+                'n_ref = 128\nnx_ref = 16\nseeds = 2\nset = { "coupling.deposition" = "cubic" }',
+            )
+        ),
+        "reference",
+        "coupling.deposition",
+    ),  # fmt: skip
 ]
 
 

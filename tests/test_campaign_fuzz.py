@@ -13,7 +13,7 @@ from test_campaign import CAMPAIGN
 from test_config import mutated, mutation
 
 from spraysolver.campaign.schema import load_campaign
-from spraysolver.config import ConfigError
+from spraysolver.case.errors import ConfigError
 
 BASE = tomllib.loads(CAMPAIGN)
 

@@ -13,18 +13,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from spraysolver import docs
-from spraysolver.config import (
-    CASE_FILE,
-    Case,
-    ConfigError,
-    Mesh,
-    allowed,
-    apply_overrides,
-    load_case,
-    parse_override,
-    validate_case,
-)
+from spraysolver.case import docs
+from spraysolver.case.errors import ConfigError, allowed
+from spraysolver.case.load import apply_overrides, load_case, parse_override, validate_case
+from spraysolver.case.schema import CASE_FILE, Case, Mesh
 from spraysolver.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -395,7 +387,7 @@ def test_mutated_cases_validate_or_raise_config_error(base, mutations):
 
 def test_committed_case_reference_is_up_to_date():
     committed = docs.DOC_PATH.read_text(encoding="utf-8")
-    assert committed == docs.generate(), "stale: run python -m spraysolver.docs"
+    assert committed == docs.generate(), "stale: run python -m spraysolver.case.docs"
 
 
 def test_case_reference_mentions_every_key():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import case_from_dict, interior, simulate
 
-from spraysolver.config import ConfigError
+from spraysolver.case.errors import ConfigError
 from spraysolver.simulation import Simulation
 from spraysolver.spray.spray import liquid_totals
 

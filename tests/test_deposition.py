@@ -15,16 +15,14 @@ import pytest
 from numba import njit
 from scipy import integrate
 
-from spraysolver.coupling import (
+from spraysolver.coupling.deposition import (
     BOUNDARY_CODES,
     DEPOSITIONS,
-    INTERPOLATIONS,
     bandwidth_cells,
     boundary_codes,
     deposit,
-    grid_arguments,
-    interpolate,
 )
+from spraysolver.coupling.interpolation import INTERPOLATIONS, grid_arguments, interpolate
 from spraysolver.gas.boundaries import BOUNDARY_KINDS
 from spraysolver.grid import Grid
 

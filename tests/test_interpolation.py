@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from spraysolver.coupling import INTERPOLATIONS, grid_arguments, interpolate
+from spraysolver.coupling.interpolation import INTERPOLATIONS, grid_arguments, interpolate
 from spraysolver.gas.boundaries import BoundaryCondition, fill_ghosts
 from spraysolver.grid import Grid
 

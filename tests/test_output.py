@@ -10,8 +10,8 @@ import pytest
 import xarray as xr
 from conftest import CASES
 
+from spraysolver.case.load import load_case, validate_case
 from spraysolver.cli import main
-from spraysolver.config import load_case, validate_case
 from spraysolver.simulation import Simulation
 
 GAS_FIELDS = {"rho": "kg m-3", "u": "m s-1", "p": "Pa", "T": "K", "Y_vapor": "1"}

@@ -30,9 +30,9 @@ PACKAGE = Path(spraysolver.__file__).resolve().parent
 LOADERS = {"spec_from_file_location", "run_path", "SourceFileLoader", "exec_module"}
 """Calls that execute a Python file named by its path."""
 
-SOURCE_TREE_TOOLS = {"docs.py", "campaign/docs.py"}
+SOURCE_TREE_TOOLS = {"case/docs.py", "campaign/docs.py"}
 """Developer tools that write the repository's ``docs/*.md`` from a checkout
-(``python -m spraysolver.docs``); they are the only modules that may name a path above the
+(``python -m spraysolver.case.docs``); they are the only modules that may name a path above the
 package."""
 
 

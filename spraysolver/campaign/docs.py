@@ -4,7 +4,7 @@
     python -m spraysolver.campaign.docs --check    # exit 1 if the file differs from the schema
 
 The key tables come from the pydantic models of ``spraysolver.campaign.schema`` through the
-same helpers as the case reference (``spraysolver.docs``), so the words match the error
+same helpers as the case reference (``spraysolver.case.docs``), so the words match the error
 messages; a test compares the committed file with ``generate()``.
 """
 
@@ -22,7 +22,7 @@ from spraysolver.campaign.schema import (
     ParcelRule,
     Reference,
 )
-from spraysolver.docs import _doc, _table
+from spraysolver.case.docs import _doc, _table
 
 DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "campaign-reference.md"
 

@@ -31,11 +31,13 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from spraysolver import __version__, spray_case
+from spraysolver import __version__
 from spraysolver.campaign import metrics
-from spraysolver.campaign.runner import CAMPAIGN_NC, Job
+from spraysolver.campaign.jobs import CAMPAIGN_NC, Job
 from spraysolver.campaign.schema import Campaign, Metric, seed_list
-from spraysolver.config import load_case, toml_value
+from spraysolver.case.errors import toml_value
+from spraysolver.case.load import load_case
+from spraysolver.case.schema import Case
 from spraysolver.output import FIELDS_FILE, RUN_FILE
 
 
@@ -58,146 +60,28 @@ def write_campaign_nc(
     failed: dict[str, str],
     campaign_text: str,
 ) -> Path:
-    """Gather every run's metrics into ``out/campaign.nc`` (replaced atomically)."""
-    rules = [r.name for r in campaign.rule]
-    levels, seeds = campaign.levels, seed_list(campaign)
-    shape = (len(rules), len(levels), len(seeds))
-    completed = np.zeros(shape, np.int8)
-    steps = np.full(shape, -1, np.int64)
-    n_end = np.full(shape, -1, np.int64)
-    exponent_b = np.full(len(rules), np.nan)
-    n_target = np.full(shape[:2], np.nan)
-    planned = np.zeros(shape[:2], np.int8)
-    base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
-    length = base.mesh.x[1] - base.mesh.x[0]
+    """Gather every run's metrics into ``out/campaign.nc`` (replaced atomically).
 
+    The figures of each run (steps, parcels, the rule's ``b`` and parcel target) are read
+    from what the run recorded (``run.json``, the attributes of ``fields.nc``); only the base
+    case is loaded, for the mesh and its resolved text."""
+    base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
     reference, ref_units, ref_used = _reference(campaign, jobs, failed)
-    data: dict[str, tuple] = {}
+    table = _Table(campaign)
     by_level: dict[tuple[str, int], list[Job]] = {}
     for job in jobs:
         if job.group == "runs":
             by_level.setdefault((job.rule, job.nx), []).append(job)
-    per_metric = {
-        m.name: {
-            "error": np.full(shape, np.nan),
-            "functional": np.full(shape, np.nan),
-            "deviation": np.full(shape, np.nan),
-            "bias": np.full(shape[:2], np.nan),
-            "cell_std": np.full(shape[:2], np.nan),
-        }
-        for m in campaign.metric
-    }
     for (rule, nx), level_jobs in by_level.items():
-        r, lv = rules.index(rule), levels.index(nx)
-        planned[r, lv] = 1
-        case = load_case(case_dir, list(level_jobs[0].overrides))
-        exponent_b[r] = spray_case.scaling_rule(case.parcels).exponent_b(case.mesh.dim)
-        n_target[r, lv] = spray_case.n_parcels_target(case)
-        samples: dict[str, list[tuple[int, np.ndarray]]] = {m.name: [] for m in campaign.metric}
-        for job in level_jobs:
-            s = seeds.index(job.seed)
-            if job.label in failed or not (Path(job.out_dir) / FIELDS_FILE).is_file():
-                continue
-            record = json.loads((Path(job.out_dir) / RUN_FILE).read_text(encoding="utf-8"))
-            completed[r, lv, s] = 1
-            steps[r, lv, s] = record["steps"]
-            n_end[r, lv, s] = record.get("n_parcels", -1)
-            with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
-                for metric in campaign.metric:
-                    values, times = _extract(ds, metric)
-                    ref = reference.get(metric.name)
-                    if ref is None:
-                        continue
-                    if times is None:
-                        ref_values = metrics.restrict(ref[0], metrics.ratio(ref[0].shape[-1], nx))
-                    else:
-                        ia, ib = metrics.common_times(times, ref[1])
-                        values, ref_values = values[ia], ref[0][ib]
-                    samples[metric.name].append((s, values, ref_values))
-        for metric in campaign.metric:
-            found = samples[metric.name]
-            if not found:
-                continue
-            stats = metrics.ensemble_statistics(
-                [v for _, v, _ in found], found[0][2], metric.norm
-            )
-            slot = per_metric[metric.name]
-            pairs = zip(found, stats["error"], stats["deviation"], strict=True)
-            for (s, values, _), error, deviation in pairs:
-                slot["error"][r, lv, s] = error
-                slot["deviation"][r, lv, s] = deviation
-                slot["functional"][r, lv, s] = float(np.mean(values))
-            slot["bias"][r, lv] = stats["bias"]
-            slot["cell_std"][r, lv] = stats["cell_std"]
-
-    dims3, dims2 = ("rule", "nx", "seed"), ("rule", "nx")
+        table.gather_level(rule, nx, level_jobs, failed, reference)
+    data: dict[str, tuple] = {}
     for metric in campaign.metric:
-        slot, units = per_metric[metric.name], ref_units.get(metric.name, "1")
-        what = (
-            f"{metric.field} at t = {'end' if metric.time is None else metric.time} s"
-            if metric.field
-            else f"time series {metric.series} on the common output times"
-        )
-        attrs = {
-            "units": units,
-            "metric_quantity": metric.field or metric.series,
-            "metric_kind": "field" if metric.field else "series",
-            "norm": metric.norm,
-            "norm_definition": {
-                "L1": "sum |e| dV / V", "L2": "sqrt(sum e^2 dV / V)", "Linf": "max |e|"
-            }[metric.norm],
-            "reference": ref_used,
-            "restriction": "exact conservative cell averaging over reference.nx / nx fine cells"
-            if metric.field
-            else "none (common output times)",
-        }  # fmt: skip
-        data[metric.name] = (
-            dims3, slot["error"], {**attrs, "long_name": f"{metric.norm} error of {what}"}
-        )
-        data[f"{metric.name}_bias"] = (
-            dims2, slot["bias"],
-            {**attrs, "long_name": f"{metric.norm} norm of ensemble mean minus reference, {what}"},
-        )  # fmt: skip
-        data[f"{metric.name}_cell_std"] = (
-            dims2, slot["cell_std"],
-            {**attrs, "long_name": f"{metric.norm} norm of the per-cell std over seeds, {what}"},
-        )  # fmt: skip
-        data[f"{metric.name}_deviation"] = (
-            dims3, slot["deviation"],
-            {"units": units, "long_name": f"{metric.norm} norm of run minus ensemble mean, {what}"},
-        )  # fmt: skip
-        data[f"{metric.name}_functional"] = (
-            dims3, slot["functional"],
-            {"units": units, "long_name": f"mean of {what} over the domain (or times)"},
-        )  # fmt: skip
-        ref = reference.get(metric.name)
-        data[f"{metric.name}_reference_functional"] = (
-            (), float(np.mean(ref[0])) if ref is not None else np.nan,
-            {"units": units, "long_name": f"mean of the reference {what}"},
-        )  # fmt: skip
-    data["completed"] = (dims3, completed, {"units": "1", "long_name": "1 if the run completed"})
-    data["planned"] = (
-        dims2, planned, {"units": "1", "long_name": "1 if the rule runs on this level"}
-    )  # fmt: skip
-    data["steps"] = (dims3, steps, {"units": "1", "long_name": "time steps of the run"})
-    data["n_parcels_end"] = (dims3, n_end, {"units": "1", "long_name": "parcels at the end"})
-    data["exponent_b"] = (("rule",), exponent_b, {"units": "1", "long_name": "b of ppc ~ dx^-b"})
-    data["n_parcels_target"] = (
-        dims2, n_target, {"units": "1", "long_name": "parcels the rule asks for, all sources"}
-    )  # fmt: skip
-    levels_arr = np.array(levels, np.int64)
-    ny_factor = 1 if base.mesh.dim == 1 else base.mesh.ny / base.mesh.nx
-    data["n_cells"] = (
-        ("nx",), (levels_arr * levels_arr * ny_factor).astype(np.int64) if base.mesh.dim == 2
-        else levels_arr, {"units": "1", "long_name": "cells of the mesh"},
-    )  # fmt: skip
-    coords = {
-        "rule": ("rule", np.array(rules, dtype=object), {"long_name": "parcel rule"}),
-        "nx": ("nx", np.array(levels, np.int64), {"units": "1", "long_name": "cells in x"}),
-        "seed": ("seed", np.array(seeds, np.int64), {"units": "1", "long_name": "case seed"}),
-        "dx": ("nx", length / np.array(levels, float), {"units": "m", "long_name": "cell size"}),
-    }
-    ds = xr.Dataset(data, coords=coords)
+        data.update(_metric_variables(metric, table.per_metric[metric.name],
+                                      ref_units.get(metric.name, "1"), ref_used,
+                                      reference.get(metric.name)))  # fmt: skip
+    data.update(table.run_variables(base))
+    length = base.mesh.x[1] - base.mesh.x[0]
+    ds = xr.Dataset(data, coords=table.coordinates(length))
     ds.attrs = {
         "Conventions": "CF-1.10",
         "title": " ".join(campaign.description.split()),
@@ -218,9 +102,186 @@ def write_campaign_nc(
     return path
 
 
+RefValues = dict[str, tuple[np.ndarray, np.ndarray | None]]
+"""Per metric, the reference values and their output times (``None`` for a field)."""
+
+
+class _Table:
+    """The arrays of ``campaign.nc`` on ``(rule, nx, seed)``, filled level by level."""
+
+    def __init__(self, campaign: Campaign) -> None:
+        self.campaign = campaign
+        self.rules = [r.name for r in campaign.rule]
+        self.levels, self.seeds = campaign.levels, seed_list(campaign)
+        shape = (len(self.rules), len(self.levels), len(self.seeds))
+        self.completed = np.zeros(shape, np.int8)
+        self.steps = np.full(shape, -1, np.int64)
+        self.n_end = np.full(shape, -1, np.int64)
+        self.exponent_b = np.full(len(self.rules), np.nan)
+        self.n_target = np.full(shape[:2], np.nan)
+        self.planned = np.zeros(shape[:2], np.int8)
+        self.per_metric = {
+            m.name: {
+                "error": np.full(shape, np.nan),
+                "functional": np.full(shape, np.nan),
+                "deviation": np.full(shape, np.nan),
+                "bias": np.full(shape[:2], np.nan),
+                "cell_std": np.full(shape[:2], np.nan),
+            }
+            for m in campaign.metric
+        }
+
+    def gather_level(
+        self, rule: str, nx: int, jobs: list[Job], failed: dict[str, str], reference: RefValues
+    ) -> None:
+        """Read the runs of one ``(rule, nx)`` and their ensemble statistics."""
+        r, lv = self.rules.index(rule), self.levels.index(nx)
+        self.planned[r, lv] = 1
+        samples: dict[str, list[tuple[int, np.ndarray, np.ndarray]]] = {
+            m.name: [] for m in self.campaign.metric
+        }
+        for job in jobs:
+            s = self.seeds.index(job.seed)
+            if job.label in failed or not (Path(job.out_dir) / FIELDS_FILE).is_file():
+                continue
+            record = json.loads((Path(job.out_dir) / RUN_FILE).read_text(encoding="utf-8"))
+            self.completed[r, lv, s] = 1
+            self.steps[r, lv, s] = record["steps"]
+            self.n_end[r, lv, s] = record.get("n_parcels", -1)
+            with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+                self.exponent_b[r] = ds.attrs["parcel_exponent_b"]
+                self.n_target[r, lv] = ds.attrs["n_parcels_target"]
+                for metric in self.campaign.metric:
+                    ref = reference.get(metric.name)
+                    if ref is not None:
+                        samples[metric.name].append((s, *_paired(ds, metric, ref, nx)))
+        for metric in self.campaign.metric:
+            if samples[metric.name]:
+                self._statistics(metric, r, lv, samples[metric.name])
+
+    def _statistics(
+        self, metric: Metric, r: int, lv: int, found: list[tuple[int, np.ndarray, np.ndarray]]
+    ) -> None:
+        stats = metrics.ensemble_statistics([v for _, v, _ in found], found[0][2], metric.norm)
+        slot = self.per_metric[metric.name]
+        pairs = zip(found, stats["error"], stats["deviation"], strict=True)
+        for (s, values, _), error, deviation in pairs:
+            slot["error"][r, lv, s] = error
+            slot["deviation"][r, lv, s] = deviation
+            slot["functional"][r, lv, s] = float(np.mean(values))
+        slot["bias"][r, lv] = stats["bias"]
+        slot["cell_std"][r, lv] = stats["cell_std"]
+
+    def run_variables(self, base: Case) -> dict[str, tuple]:
+        """The per-run and per-level variables other than the metrics."""
+        dims3, dims2 = ("rule", "nx", "seed"), ("rule", "nx")
+        data: dict[str, tuple] = {}
+        data["completed"] = (
+            dims3, self.completed, {"units": "1", "long_name": "1 if the run completed"}
+        )  # fmt: skip
+        data["planned"] = (
+            dims2, self.planned, {"units": "1", "long_name": "1 if the rule runs on this level"}
+        )  # fmt: skip
+        data["steps"] = (dims3, self.steps, {"units": "1", "long_name": "time steps of the run"})
+        data["n_parcels_end"] = (
+            dims3, self.n_end, {"units": "1", "long_name": "parcels at the end"}
+        )  # fmt: skip
+        data["exponent_b"] = (
+            ("rule",), self.exponent_b, {"units": "1", "long_name": "b of ppc ~ dx^-b"}
+        )  # fmt: skip
+        data["n_parcels_target"] = (
+            dims2, self.n_target,
+            {"units": "1", "long_name": "parcels the rule asks for, all sources"},
+        )  # fmt: skip
+        levels_arr = np.array(self.levels, np.int64)
+        ny_factor = 1 if base.mesh.dim == 1 else base.mesh.ny / base.mesh.nx
+        data["n_cells"] = (
+            ("nx",), (levels_arr * levels_arr * ny_factor).astype(np.int64) if base.mesh.dim == 2
+            else levels_arr, {"units": "1", "long_name": "cells of the mesh"},
+        )  # fmt: skip
+        return data
+
+    def coordinates(self, length: float) -> dict[str, tuple]:
+        """``rule``, ``nx``, ``seed`` and the cell size ``dx`` of every level."""
+        levels = self.levels
+        return {
+            "rule": ("rule", np.array(self.rules, dtype=object), {"long_name": "parcel rule"}),
+            "nx": ("nx", np.array(levels, np.int64), {"units": "1", "long_name": "cells in x"}),
+            "seed": ("seed", np.array(self.seeds, np.int64),
+                     {"units": "1", "long_name": "case seed"}),
+            "dx": ("nx", length / np.array(levels, float),
+                   {"units": "m", "long_name": "cell size"}),
+        }  # fmt: skip
+
+
+def _paired(
+    ds: xr.Dataset, metric: Metric, ref: tuple[np.ndarray, np.ndarray | None], nx: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """A run's values of ``metric`` and the reference's on the same cells (restricted) or the
+    same output times."""
+    values, times = _extract(ds, metric)
+    if times is None:
+        return values, metrics.restrict(ref[0], metrics.ratio(ref[0].shape[-1], nx))
+    ia, ib = metrics.common_times(times, ref[1])
+    return values[ia], ref[0][ib]
+
+
+def _metric_variables(
+    metric: Metric,
+    slot: dict[str, np.ndarray],
+    units: str,
+    ref_used: str,
+    ref: tuple[np.ndarray, np.ndarray | None] | None,
+) -> dict[str, tuple]:
+    """The variables of one metric: the errors, bias, spread, deviations and functionals."""
+    dims3, dims2 = ("rule", "nx", "seed"), ("rule", "nx")
+    what = (
+        f"{metric.field} at t = {'end' if metric.time is None else metric.time} s"
+        if metric.field
+        else f"time series {metric.series} on the common output times"
+    )
+    attrs = {
+        "units": units,
+        "metric_quantity": metric.field or metric.series,
+        "metric_kind": "field" if metric.field else "series",
+        "norm": metric.norm,
+        "norm_definition": {
+            "L1": "sum |e| dV / V", "L2": "sqrt(sum e^2 dV / V)", "Linf": "max |e|"
+        }[metric.norm],
+        "reference": ref_used,
+        "restriction": "exact conservative cell averaging over reference.nx / nx fine cells"
+        if metric.field
+        else "none (common output times)",
+    }  # fmt: skip
+    name = metric.name
+    return {
+        name: (dims3, slot["error"], {**attrs, "long_name": f"{metric.norm} error of {what}"}),
+        f"{name}_bias": (
+            dims2, slot["bias"],
+            {**attrs, "long_name": f"{metric.norm} norm of ensemble mean minus reference, {what}"},
+        ),
+        f"{name}_cell_std": (
+            dims2, slot["cell_std"],
+            {**attrs, "long_name": f"{metric.norm} norm of the per-cell std over seeds, {what}"},
+        ),
+        f"{name}_deviation": (
+            dims3, slot["deviation"],
+            {"units": units, "long_name": f"{metric.norm} norm of run minus ensemble mean, {what}"},
+        ),
+        f"{name}_functional": (
+            dims3, slot["functional"],
+            {"units": units, "long_name": f"mean of {what} over the domain (or times)"},
+        ),
+        f"{name}_reference_functional": (
+            (), float(np.mean(ref[0])) if ref is not None else np.nan,
+            {"units": units, "long_name": f"mean of the reference {what}"},
+        ),
+    }  # fmt: skip
+
+
 def _reference(
     campaign: Campaign, jobs: list[Job], failed: dict[str, str]
-) -> tuple[dict[str, tuple[np.ndarray, np.ndarray | None]], dict[str, str], str]:
+) -> tuple[RefValues, dict[str, str], str]:
     """The ensemble mean of the completed reference runs, per metric, and their units."""
     ref_jobs = [
         j for j in jobs

@@ -41,8 +41,8 @@ import numpy as np
 import xarray as xr
 
 from spraysolver.campaign import cost
-from spraysolver.campaign.runner import CAMPAIGN_NC
-from spraysolver.config import ConfigError
+from spraysolver.campaign.jobs import CAMPAIGN_NC
+from spraysolver.case.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from spraysolver.analysis import convergence
-from spraysolver.config import ConfigError
+from spraysolver.case.errors import ConfigError
 
 
 def report(directory: Path, q: float, resamples: int) -> int:
@@ -17,7 +17,7 @@ def report(directory: Path, q: float, resamples: int) -> int:
     A metric that is NaN in every completed run is refused (exit 2, one line): there is
     no convergence to report for it."""
     from spraysolver.campaign.gather import undefined_metrics
-    from spraysolver.campaign.runner import CAMPAIGN_NC
+    from spraysolver.campaign.jobs import CAMPAIGN_NC
 
     path = Path(directory) / CAMPAIGN_NC
     if path.is_file():

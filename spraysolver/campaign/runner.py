@@ -1,25 +1,14 @@
-"""Running a campaign: the list of runs, the executors, resuming, and the gathered metrics.
+"""Running a campaign: the executors, resuming, and the gathered metrics.
 
 Every run is a pure function of (base case, overrides, seed): ``run_job`` loads the case
-with ``spraysolver.config.load_case`` and runs ``Simulation(case).run`` into its own
-directory, so the results do not depend on the executor, the number of workers or the order
-in which runs finish (the gathering step reads the files in a fixed order).
-
-Layout of ``DIR``::
-
-    DIR/runs/<rule>/nx<NX>/seed<S>/{fields.nc, run.json}
-    DIR/reference/<name>/nx<NX>/seed<S>/{fields.nc, run.json}
-    DIR/campaign.nc
-
-A run counts as done, and is not run again, when its ``run.json`` says ``completed`` and its
-``fields.nc`` opens and holds the very case the campaign asks for (its ``case_toml``
-attribute equals the resolved case), so a killed campaign resumes where it stopped and an
-edited campaign file reruns exactly the runs it changed.
+with ``spraysolver.case.load.load_case`` and runs ``Simulation(case).run`` into its own
+directory (``campaign.jobs`` says which runs and where), so the results do not depend on
+the executor, the number of workers or the order in which runs finish (the gathering step
+reads the files in a fixed order).
 """
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import signal
@@ -27,84 +16,16 @@ import sys
 import threading
 import time as wallclock
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from multiprocessing.connection import wait
 from pathlib import Path
 
-from spraysolver.campaign.schema import Campaign, ParcelRule, run_overrides, seed_list
-from spraysolver.config import ConfigError, load_case, output_bytes, toml_value
+from spraysolver.campaign.jobs import Job, JobResult, is_done, jobs_of
+from spraysolver.campaign.schema import Campaign
+from spraysolver.case.errors import ConfigError
+from spraysolver.case.load import load_case
+from spraysolver.case.rules import output_bytes
 from spraysolver.dirlock import DirectoryLock
-from spraysolver.output import FIELDS_FILE, OUTPUT_FILES, RUN_FILE, write_run_json
-
-CAMPAIGN_NC = "campaign.nc"
-
-
-@dataclass(frozen=True)
-class Job:
-    """One run of a campaign: where it goes and the ``--set`` overrides that define it."""
-
-    group: str
-    """``runs`` or ``reference``."""
-    rule: str
-    nx: int
-    seed: int
-    case_dir: str
-    overrides: tuple[str, ...]
-    out_dir: str
-
-    @property
-    def label(self) -> str:
-        """``runs/<rule>/nx<NX>/seed<S>``, the directory relative to the campaign output."""
-        return f"{self.group}/{self.rule}/nx{self.nx}/seed{self.seed}"
-
-
-@dataclass(frozen=True)
-class JobResult:
-    """What became of a run: ``completed``, ``skipped`` (done before), ``failed`` or
-    ``interrupted`` (stopped by a signal; the campaign stops)."""
-
-    label: str
-    status: str
-    reason: str = ""
-    wall_time_s: float = 0.0
-    signal: int = 0
-    """For ``interrupted``: the signal that stopped the run."""
-
-
-def jobs_of(campaign: Campaign, case_dir: Path, out: Path) -> list[Job]:
-    """Every run of the campaign, reference runs first (the metrics need them all)."""
-    base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
-    mesh = base.mesh
-    ref = campaign.reference
-
-    def make(group: str, rule: ParcelRule, nx: int, seed: int) -> Job:
-        sets = run_overrides(campaign, rule, nx, seed, mesh.dim, mesh.nx, mesh.ny)
-        where = out / group / rule.name / f"nx{nx}" / f"seed{seed}"
-        return Job(group, rule.name, nx, seed, str(case_dir), tuple(sets), str(where))
-
-    jobs = [make("reference", ref, ref.nx, s) for s in seed_list(ref)]
-    for rule in campaign.rule:
-        for nx in rule.levels or campaign.levels:
-            jobs += [make("runs", rule, nx, s) for s in seed_list(campaign)]
-    return jobs
-
-
-def is_done(job: Job) -> bool:
-    """True when ``job`` completed before and its output holds the case it asks for."""
-    import netCDF4
-
-    out = Path(job.out_dir)
-    try:
-        record = json.loads((out / RUN_FILE).read_text(encoding="utf-8"))
-        if record.get("status") != "completed":
-            return False
-        with netCDF4.Dataset(out / FIELDS_FILE) as ds:
-            stored = ds.getncattr("case_toml")
-            last = float(ds["time"][-1])
-    except (OSError, ValueError, KeyError, AttributeError, IndexError):
-        return False
-    case = load_case(job.case_dir, list(job.overrides))
-    return stored == case.to_toml() and last == case.time.end
+from spraysolver.output import OUTPUT_FILES, write_run_json
 
 
 def run_job(job: Job) -> JobResult:
@@ -413,7 +334,7 @@ def run_campaign(
 
 
 def check_disk(jobs: list[Job], out: Path, workers: int = 1) -> None:
-    """Refuse (``ConfigError``) to start runs whose outputs (``config.output_bytes`` per
+    """Refuse (``ConfigError``) to start runs whose outputs (``case.rules.output_bytes`` per
     run, times the margin of ``output.ensure_space``) would not fit in the free space of
     ``out``, with room besides for the copy each running run writes its next output to
     (``output.FieldWriter``), the largest run's once per worker. The size does not depend on

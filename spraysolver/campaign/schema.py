@@ -6,7 +6,7 @@ pydantic schema below is strict (unknown keys, wrong types and non-finite number
 refused); ``_check_consistency`` then applies the rules that involve several keys and
 validates *every* case the campaign will run (base case + overrides + level + rule + seed),
 so a campaign that would fail on bad input is refused before anything is written. Every
-refusal is one ``spraysolver.config.ConfigError`` line naming the file, the dotted key and
+refusal is one ``spraysolver.case.errors.ConfigError`` line naming the file, the dotted key and
 what is allowed; the words come from the same ``allowed`` text the case schema uses, and
 ``docs/campaign-reference.md`` is generated from these models (``python -m
 spraysolver.campaign.docs``).
@@ -20,19 +20,20 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
 
-from spraysolver.config import (
+from spraysolver.case.errors import ConfigError, toml_value
+from spraysolver.case.load import load_case, read_toml, validate_model
+from spraysolver.case.rules import check_rule_keys
+from spraysolver.case.schema import (
     INT64_MAX,
-    ConfigError,
-    Finite,
-    load_case,
-    read_toml,
-    toml_value,
-    validate_model,
+    SAMPLING,
+    NxRef,
+    ParcelsTable,
+    Positive,
+    _Strict,
 )
 from spraysolver.output import FIELD_ATTRS, SERIES_ATTRS
-from spraysolver.spray.injection import SAMPLING_METHODS
 from spraysolver.spray.scaling import RULES as PARCEL_RULES
 
 CAMPAIGN_FILE = "campaign.toml"
@@ -43,10 +44,6 @@ Cells = Annotated[int, Field(ge=2, le=2**31 - 1)]
 Overrides = dict[str, Any]
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 """Rule and metric names become directory names and netCDF labels: no spaces or slashes."""
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
 
 
 SET_ALLOWED = 'a table of case keys and values, e.g. {"time.end" = 1e-3}'
@@ -72,26 +69,26 @@ class _WithSet(_Strict):
         return _flatten(value)
 
 
-class _RuleKeys(_WithSet):
-    """The keys a rule and the reference share: a name, ``[parcels]`` keys and ``set``."""
-
+class _Named(_WithSet):
     name: str = Field(
         description="label of the rule: runs go to DIR/runs/<name>/ (letters, digits, _ . -)"
     )
+
+
+class _RuleKeys(ParcelsTable, _Named):
+    """The keys a rule and the reference share: a name, the case's ``[parcels]`` keys (the
+    one model of the parcel rule, ``case.schema.ParcelsTable``) and ``set``."""
+
     rule: Literal[PARCEL_RULES] = Field(  # type: ignore[valid-type]
         description="parcel-scaling rule (docs/theory.md section 1)"
     )
-    exponent: Finite | None = Field(None, description="b of rule power (1); power only")
-    order: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = Field(
-        None, description="target order p of rule target-order (1); target-order only"
-    )
-    n_ref: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None = Field(
+    n_ref: Positive | None = Field(
         None, description="parcels per source on the reference mesh; default the case's"
     )
-    nx_ref: Annotated[int, Field(ge=1, le=2**31 - 1)] | None = Field(
+    nx_ref: NxRef | None = Field(
         None, description="cells in x of the reference mesh; default the case's"
     )
-    sampling: Literal[SAMPLING_METHODS] | None = Field(  # type: ignore[valid-type]
+    sampling: Literal[SAMPLING.names] | None = Field(  # type: ignore[valid-type]
         None, description="unit sequence of the sampling; default the case's"
     )
     set: Overrides = Field({}, description="extra case overrides for this rule, dotted keys")
@@ -143,9 +140,7 @@ class Metric(_Strict):
     ``L2 = sqrt(sum e^2 dV / V)``, ``Linf = max |e|``.
     """
 
-    name: str = Field(
-        description="name of the metric in campaign.nc (letters, digits, _ . -)"
-    )
+    name: str = Field(description="name of the metric in campaign.nc (letters, digits, _ . -)")
     field: Literal[tuple(FIELD_ATTRS)] | None = Field(  # type: ignore[valid-type]
         None, description="a field of fields.nc; give field or series"
     )
@@ -318,13 +313,12 @@ def _check_consistency(campaign: Campaign, case_dir: Path) -> None:
             )  # fmt: skip
     rules = [(f"rule[{n}]", rule) for n, rule in enumerate(campaign.rule)]
     for key, rule in [*rules, ("reference", ref)]:
-        for name, kind in (("exponent", "power"), ("order", "target-order")):
-            if (getattr(rule, name) is not None) != (rule.rule == kind):
-                need = "required" if getattr(rule, name) is None else "only allowed"
-                raise ConfigError("", f"{key}.{name}", f'{need} when rule = "{kind}"')
-    for key, table in [("set", campaign.set)] + [(f"{k}.set", r.set) for k, r in rules] + [
-        ("reference.set", ref.set)
-    ]:
+        check_rule_keys(rule, key, "rule")
+    for key, table in (
+        [("set", campaign.set)]
+        + [(f"{k}.set", r.set) for k, r in rules]
+        + [("reference.set", ref.set)]
+    ):
         for name in table:
             if name in _CAMPAIGN_KEYS:
                 raise ConfigError("", f"{key}.{_quoted(name)}", "set by the campaign; remove it")

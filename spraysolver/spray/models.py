@@ -67,3 +67,63 @@ WALL = Registry(
         Model("stick", WALL_STICK, "parcels stop at a gas wall and stay there"),
     ),
 )
+
+INJECTOR_CONE, INJECTOR_POINT, INJECTOR_VOLUME = 0, 1, 2
+INJECTOR = Registry(
+    "injector",
+    (
+        Model("cone", INJECTOR_CONE, "a nozzle spreading directions within half_angle",
+              impl="spraysolver.spray.injection:ConeInjector"),
+        Model("point", INJECTOR_POINT, "a nozzle releasing along direction",
+              impl="spraysolver.spray.injection:PointInjector"),
+        Model("volume", INJECTOR_VOLUME, "release throughout a region",
+              impl="spraysolver.spray.injection:VolumeInjector"),
+    ),
+)  # fmt: skip
+
+SIZE = Registry(
+    "size distribution",
+    (
+        Model("monodisperse", 0, "every droplet of diameter d",
+              impl="spraysolver.spray.injection:Monodisperse"),
+        Model("rosin-rammler", 1, "Rosin-Rammler mass distribution, truncated",
+              impl="spraysolver.spray.injection:RosinRammler"),
+        Model("log-normal", 2, "log-normal mass distribution, truncated",
+              impl="spraysolver.spray.injection:LogNormal"),
+    ),
+)  # fmt: skip
+
+PROFILE = Registry(
+    "loading profile",
+    (
+        Model("uniform", 0, "the same loading across the region"),
+        Model("fourier", 1, "a Fourier series about the mean loading",
+              impl="spraysolver.spray.injection:FourierProfile"),
+        Model("tabulated", 2, "piecewise linear through tabulated values",
+              impl="spraysolver.spray.injection:TabulatedProfile"),
+    ),
+)  # fmt: skip
+
+SAMPLING = Registry(
+    "sampling",
+    (
+        Model("random", 0, "pseudo-random"),
+        Model("stratified", 1, "one point per stratum"),
+        Model("sobol", 2, "scrambled Sobol' sequence"),
+        Model("lattice", 3, "a deterministic lattice"),
+    ),
+)
+
+FUEL = Registry(
+    "fuel",
+    (
+        Model("n-heptane", 0, "n-heptane from the fuel library"),
+        Model("n-decane", 1, "n-decane from the fuel library"),
+        Model("n-dodecane", 2, "n-dodecane from the fuel library"),
+        Model("water", 3, "water from the fuel library"),
+        Model("custom", 4, "a liquid given by its correlations in [spray.custom_fuel]"),
+    ),
+)
+
+BYTES_PER_PARCEL = 7 * 8 + 4 + 1
+"""State per parcel in the parcel store: 7 float64, 1 int32 and 1 int8 (``spray.parcels``)."""

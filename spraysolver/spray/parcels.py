@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike
 
 from spraysolver.grid import Grid
 from spraysolver.jit import kernel
+from spraysolver.spray.models import BYTES_PER_PARCEL
 
 ALIVE = 0
 """Status of a moving parcel."""
@@ -164,7 +165,7 @@ class Parcels:
     before :meth:`add` may go stale. Kernels receive these views.
     """
 
-    BYTES_PER_PARCEL = 7 * 8 + 4 + 1
+    BYTES_PER_PARCEL = BYTES_PER_PARCEL
 
     def __init__(self, capacity: int = 1024) -> None:
         capacity = max(int(capacity), 1)

@@ -1,7 +1,7 @@
 """The liquid phase of a run: parcels, the injectors that feed them, the fuel and the models.
 
 ``Spray`` owns plain arrays and objects and calls kernels; it knows nothing of case files
-(``spraysolver.spray_case`` builds it from one). Liquid totals use the same definitions as
+(``spraysolver.case.build`` builds it from one). Liquid totals use the same definitions as
 the droplet exchanges of ``spraysolver.spray.droplet`` (so gas + liquid totals are conserved
 to round-off): per droplet the mass ``m = rho_l(T) pi d^3 / 6`` and the specific total
 energy ``e = h_l(T) + (u^2 + v^2)/2`` with ``h_l = cp_v T - L(T)`` (``fuels.liquid_enthalpy``).

@@ -1,8 +1,8 @@
-"""Generate ``docs/case-reference.md`` from the case schema in ``spraysolver.config``.
+"""Generate ``docs/case-reference.md`` from the case schema in ``spraysolver.case.schema``.
 
-    python -m spraysolver.docs            # (re)write docs/case-reference.md
-    python -m spraysolver.docs --check    # exit 1 if the file differs from the schema
-    python -m spraysolver.docs --stdout   # print the text instead
+    python -m spraysolver.case.docs            # (re)write docs/case-reference.md
+    python -m spraysolver.case.docs --check    # exit 1 if the file differs from the schema
+    python -m spraysolver.case.docs --stdout   # print the text instead
 
 Every table, key, accepted value, default and description comes from the pydantic models
 (``allowed`` gives the same "what is allowed" words the error messages use), so the
@@ -20,23 +20,16 @@ from pathlib import Path
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
-from spraysolver.config import (
-    CASE_FILE,
-    RULES,
-    Case,
-    Side,
-    allowed,
-    models_of,
-    tag_of,
-    toml_value,
-)
+from spraysolver.case.errors import allowed, models_of, tag_of, toml_value
+from spraysolver.case.rules import RULES
+from spraysolver.case.schema import CASE_FILE, Case, Side
 
-DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "case-reference.md"
+DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "case-reference.md"
 
 INTRO = f"""\
 # Case file reference
 
-<!-- Generated from spraysolver/config.py by `python -m spraysolver.docs`; do not edit. -->
+<!-- Generated from the case schema by `python -m spraysolver.case.docs`; do not edit. -->
 
 A case is a directory holding `{CASE_FILE}`, a [TOML](https://toml.io) file. Run it with
 `spraysolver run CASE_DIR` or check it with `spraysolver validate CASE_DIR`. Units are SI
@@ -128,7 +121,7 @@ def generate() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Write (or check, or print) the case reference; 1 if ``--check`` finds it stale."""
-    parser = argparse.ArgumentParser(prog="python -m spraysolver.docs", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m spraysolver.case.docs", description=__doc__)
     parser.add_argument("--check", action="store_true", help="compare, do not write")
     parser.add_argument("--stdout", action="store_true", help="print instead of writing")
     parser.add_argument("--path", type=Path, default=DOC_PATH, help=f"default {DOC_PATH}")
@@ -140,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         current = args.path.read_text(encoding="utf-8") if args.path.is_file() else None
         if current != text:
-            print(f"{args.path} is stale; run python -m spraysolver.docs", file=sys.stderr)
+            print(f"{args.path} is stale; run python -m spraysolver.case.docs", file=sys.stderr)
             return 1
         return 0
     args.path.parent.mkdir(parents=True, exist_ok=True)

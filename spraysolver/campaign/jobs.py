@@ -1,0 +1,95 @@
+"""A campaign's runs and where they land: ``Job``, ``JobResult``, the list of runs, and
+whether a run is done already.
+
+Every run is a pure function of (base case, overrides, seed). Layout of ``DIR``::
+
+    DIR/runs/<rule>/nx<NX>/seed<S>/{fields.nc, run.json}
+    DIR/reference/<name>/nx<NX>/seed<S>/{fields.nc, run.json}
+    DIR/campaign.nc
+
+A run counts as done, and is not run again, when its ``run.json`` says ``completed`` and its
+``fields.nc`` opens and holds the very case the campaign asks for (its ``case_toml``
+attribute equals the resolved case), so a killed campaign resumes where it stopped and an
+edited campaign file reruns exactly the runs it changed.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from spraysolver.campaign.schema import Campaign, ParcelRule, run_overrides, seed_list
+from spraysolver.case.errors import toml_value
+from spraysolver.case.load import load_case
+from spraysolver.output import FIELDS_FILE, RUN_FILE
+
+CAMPAIGN_NC = "campaign.nc"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of a campaign: where it goes and the ``--set`` overrides that define it."""
+
+    group: str
+    """``runs`` or ``reference``."""
+    rule: str
+    nx: int
+    seed: int
+    case_dir: str
+    overrides: tuple[str, ...]
+    out_dir: str
+
+    @property
+    def label(self) -> str:
+        """``runs/<rule>/nx<NX>/seed<S>``, the directory relative to the campaign output."""
+        return f"{self.group}/{self.rule}/nx{self.nx}/seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """What became of a run: ``completed``, ``skipped`` (done before), ``failed`` or
+    ``interrupted`` (stopped by a signal; the campaign stops)."""
+
+    label: str
+    status: str
+    reason: str = ""
+    wall_time_s: float = 0.0
+    signal: int = 0
+    """For ``interrupted``: the signal that stopped the run."""
+
+
+def jobs_of(campaign: Campaign, case_dir: Path, out: Path) -> list[Job]:
+    """Every run of the campaign, reference runs first (the metrics need them all)."""
+    base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
+    mesh = base.mesh
+    ref = campaign.reference
+
+    def make(group: str, rule: ParcelRule, nx: int, seed: int) -> Job:
+        sets = run_overrides(campaign, rule, nx, seed, mesh.dim, mesh.nx, mesh.ny)
+        where = out / group / rule.name / f"nx{nx}" / f"seed{seed}"
+        return Job(group, rule.name, nx, seed, str(case_dir), tuple(sets), str(where))
+
+    jobs = [make("reference", ref, ref.nx, s) for s in seed_list(ref)]
+    for rule in campaign.rule:
+        for nx in rule.levels or campaign.levels:
+            jobs += [make("runs", rule, nx, s) for s in seed_list(campaign)]
+    return jobs
+
+
+def is_done(job: Job) -> bool:
+    """True when ``job`` completed before and its output holds the case it asks for."""
+    import netCDF4
+
+    out = Path(job.out_dir)
+    try:
+        record = json.loads((out / RUN_FILE).read_text(encoding="utf-8"))
+        if record.get("status") != "completed":
+            return False
+        with netCDF4.Dataset(out / FIELDS_FILE) as ds:
+            stored = ds.getncattr("case_toml")
+            last = float(ds["time"][-1])
+    except (OSError, ValueError, KeyError, AttributeError, IndexError):
+        return False
+    case = load_case(job.case_dir, list(job.overrides))
+    return stored == case.to_toml() and last == case.time.end
