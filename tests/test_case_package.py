@@ -1,0 +1,177 @@
+"""The case package: checking a case loads no kernel, the schema's names and parameters come
+from the registries, and the checks made on the tables agree with the physics constructors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from typing import get_args
+
+import pytest
+from conftest import CASES
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from spraysolver.campaign.schema import ParcelRule, Reference
+from spraysolver.case import schema
+from spraysolver.case.errors import ConfigError, allowed
+from spraysolver.case.load import validate_case
+from spraysolver.case.rules import _check_profile
+from spraysolver.coupling import models as coupling_models
+from spraysolver.gas import models as gas_models
+from spraysolver.spray import models as spray_models
+
+NO_NUMBA = """
+import sys
+from spraysolver.cli import main
+code = main(["validate", sys.argv[1]])
+loaded = sorted(m for m in sys.modules if m == "numba" or m.startswith(("numba.", "llvmlite")))
+physics = ("gas", "spray", "coupling")  # their __init__ and registries are kernel-free
+kernels = sorted(m for m in sys.modules if m.count(".") == 2 and m.split(".")[1] in physics
+                 and not m.endswith((".models", ".scaling")))
+print(code, loaded, kernels)
+"""
+
+
+@pytest.mark.parametrize("case", ["spray-jet-2d", "evaporating-cloud-2d", "sod-shock-tube"])
+def test_validate_loads_no_numba_and_no_kernel(case):
+    out = subprocess.run(
+        [sys.executable, "-c", NO_NUMBA, str(CASES / case)],
+        capture_output=True, text=True, check=True,
+    ).stdout.splitlines()[-1]  # fmt: skip
+    assert out == "0 [] []"
+
+
+def _codes(registry) -> dict[str, int]:
+    return {m.name: m.code for m in registry}
+
+
+def test_registry_stubs_agree_with_the_kernels_codes():
+    """Until the registries own the kernels' codes, they must match the tables the kernels use."""
+    from spraysolver.coupling.deposition import BOUNDARY_CODES, DEPOSITIONS
+    from spraysolver.coupling.exchange import SPLITTINGS
+    from spraysolver.coupling.interpolation import INTERPOLATIONS
+    from spraysolver.gas.boundaries import BOUNDARY_KINDS
+    from spraysolver.gas.reconstruction import LIMITERS
+    from spraysolver.gas.riemann import FLUXES
+    from spraysolver.gas.thermo import R_UNIVERSAL
+    from spraysolver.gas.time_integration import INTEGRATORS
+    from spraysolver.gas.transport import TRANSPORT
+    from spraysolver.spray.fuels import FUELS
+    from spraysolver.spray.injection import INJECTORS, SAMPLING_METHODS, SIZE_DISTRIBUTIONS
+    from spraysolver.spray.parcels import Parcels
+
+    assert _codes(gas_models.FLUX) == FLUXES
+    assert _codes(gas_models.RECONSTRUCTION) == LIMITERS
+    assert _codes(gas_models.TRANSPORT) == TRANSPORT
+    assert gas_models.INTEGRATOR.names == tuple(INTEGRATORS)
+    assert _codes(gas_models.BOUNDARY) == BOUNDARY_CODES
+    assert gas_models.BOUNDARY.names == BOUNDARY_KINDS
+    assert gas_models.R_UNIVERSAL == R_UNIVERSAL
+    assert _codes(coupling_models.DEPOSITION) == DEPOSITIONS
+    assert _codes(coupling_models.INTERPOLATION) == INTERPOLATIONS
+    assert coupling_models.SPLITTING.names == SPLITTINGS
+    assert set(spray_models.INJECTOR.names) == set(INJECTORS)
+    for model in spray_models.INJECTOR:
+        assert model.load() is INJECTORS[model.name]
+    assert spray_models.SIZE.names == tuple(SIZE_DISTRIBUTIONS)
+    assert spray_models.SAMPLING.names == SAMPLING_METHODS
+    assert spray_models.FUEL.names == (*FUELS, "custom")
+    assert spray_models.BYTES_PER_PARCEL == Parcels.BYTES_PER_PARCEL
+
+
+def test_tagged_unions_are_the_registries():
+    tags = [m.model_fields["type"].annotation for m in get_args(get_args(schema.Size)[0])]
+    assert tuple(get_args(t)[0] for t in tags) == spray_models.SIZE.names
+    tags = [m.model_fields["type"].annotation for m in get_args(get_args(schema.Loading)[0])]
+    assert tuple(get_args(t)[0] for t in tags) == spray_models.PROFILE.names
+
+
+def test_model_parameters_are_fields_generated_from_the_registries():
+    for table, _, registry in schema.MODEL_KEYS:
+        model = {"spray": schema.SprayTable, "coupling": schema.Coupling}[table]
+        for param in registry.params():
+            field = model.model_fields[param.key]
+            assert field.default == param.default
+            assert allowed(field) == "a finite number > 0"  # both parameters are gt=0
+            assert param.description in field.description
+
+
+BASE = {
+    "mesh": {"dim": 1, "nx": 16},
+    "time": {"end": 1e-4},
+    "initial": {"type": "uniform", "rho": 1.2, "p": 101325.0},
+    "spray": {"cloud": [{"loading": 0.1, "size": {"type": "monodisperse", "d": 2e-5}}]},
+}
+
+
+def _refusal(**tables) -> str:
+    raw = {**BASE, **{k: {**BASE.get(k, {}), **v} for k, v in tables.items()}}
+    with pytest.raises(ConfigError) as err:
+        validate_case(raw, "case.toml")
+    return str(err.value)
+
+
+def test_a_parameter_is_given_exactly_when_its_model_is_chosen():
+    assert _refusal(spray={"evaporation": "d2-law"}) == (
+        'case.toml: spray.d2_rate: required when spray.evaporation = "d2-law" '
+        "(a finite number > 0, m2 s-1)"
+    )
+    assert _refusal(spray={"d2_rate": 1e-8}) == (
+        'case.toml: spray.d2_rate: only allowed when spray.evaporation = "d2-law"'
+    )
+    assert _refusal(coupling={"bandwidth": 3.0}) == (
+        'case.toml: coupling.bandwidth: only allowed when coupling.deposition = "epanechnikov"'
+    )
+    assert _refusal(coupling={"bandwidth_unit": "m"}) == (
+        'case.toml: coupling.bandwidth_unit: only allowed when coupling.deposition = '
+        '"epanechnikov"'
+    )
+    case = validate_case({**BASE, "spray": {**BASE["spray"], "evaporation": "d2-law",
+                                            "d2_rate": 1e-8}}, "case.toml")  # fmt: skip
+    assert case.spray.model_params() == {"d2_rate": 1e-8}
+    assert "d2_rate = 1e-08" in case.to_toml()
+    assert "bandwidth" not in case.to_toml()
+
+
+def test_one_parcel_rule_for_cases_and_campaigns():
+    for model in (ParcelRule, Reference):
+        for key in ("rule", "exponent", "order", "n_ref", "nx_ref", "sampling"):
+            assert issubclass(model, schema.ParcelsTable)
+            assert allowed(model.model_fields[key]) == allowed(
+                schema.ParcelsTable.model_fields[key]
+            )
+    assert allowed(schema.ParcelsTable.model_fields["nx_ref"]) == "an integer >= 1 and <= 2^63 - 1"
+    assert _refusal(parcels={"rule": "power"}) == (
+        'case.toml: parcels.exponent: required when parcels.rule = "power"'
+    )
+
+
+def test_size_ranges_are_refused_on_the_table():
+    size = {"type": "rosin-rammler", "x_char": 2e-5, "q": 3.0, "d_min": 4e-5, "d_max": 4e-5}
+    spray = {"cloud": [{"loading": 0.1, "size": size}]}
+    assert _refusal(spray=spray) == (
+        "case.toml: spray.cloud[0].size: need 0 < d_min < d_max < inf, got [4e-05, 4e-05]"
+    )
+
+
+amplitudes = st.lists(st.floats(-1.5, 1.5, allow_nan=False), max_size=3)
+
+
+@settings(max_examples=200, deadline=None)
+@given(cos=amplitudes, sin=amplitudes)
+def test_the_fourier_rule_agrees_with_the_profile_it_guards(cos, sin):
+    from spraysolver.spray.injection import FourierProfile
+
+    try:
+        FourierProfile(1.0, tuple(cos), tuple(sin))
+        built = True
+    except ValueError:
+        built = False
+    profile = schema.FourierLoading(type="fourier", cos=cos, sin=sin)
+    try:
+        _check_profile(profile, "spray.cloud[0].profile_x")
+        accepted = True
+    except ConfigError:
+        accepted = False
+    assert accepted == built

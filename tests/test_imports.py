@@ -1,0 +1,180 @@
+"""The import graph of the package: no cycles, and no module imports from a higher layer.
+
+The graph is read with ``ast`` from every ``spraysolver/**/*.py``: every ``import`` and
+``from ... import`` statement, at module level or inside a function (a function-local import
+is still a dependency, only a later one). Imports under ``if TYPE_CHECKING:`` are left out:
+they never run. ``from spraysolver.a import b`` is an edge to ``spraysolver.a.b`` when that is
+a module, else to ``spraysolver.a``.
+
+Layers, lowest first; a module may import from its own layer or a lower one only:
+
+0. ``spraysolver`` (the version) and ``registry``: the contract of the model families.
+1. ``jit``, ``vecmath``, ``grid``, the registries ``<package>.models`` and
+   ``spray.scaling`` (the parcel rule's arithmetic): no kernel in the registries and the
+   rule, so that the case schema above them loads no numba.
+2. ``gas``, ``spray`` (the physics and their kernels; ``gas.transport`` uses the fuel's film
+   properties and ``spray.fuels`` the gas constant, so they share a layer).
+3. ``coupling`` (gas <-> parcels).
+4. ``case`` (schema < errors < rules < load < build, docs).
+5. ``output``, ``checkpoint``, ``dirlock`` (files of a run).
+6. ``simulation`` (the step loop).
+7. ``campaign``, ``analysis``, ``baselines``, ``bench``, ``bench_coupled``.
+8. ``cli``, ``__main__``.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import spraysolver
+
+PACKAGE = Path(spraysolver.__file__).resolve().parent
+
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("spraysolver", "registry"),
+    ("jit", "vecmath", "grid", "gas.models", "spray.models", "coupling.models", "spray.scaling"),
+    ("gas", "spray"),
+    ("coupling",),
+    ("case",),
+    ("output", "checkpoint", "dirlock"),
+    ("simulation",),
+    ("campaign", "analysis", "baselines", "bench", "bench_coupled"),
+    ("cli", "__main__"),
+)
+
+ALLOWED_CYCLES = {frozenset({"spraysolver.bench", "spraysolver.bench_coupled"})}
+"""Cycles left for another branch to remove. TODO: bench <-> bench_coupled goes with the
+bench/ package of the issue-15 edges branch; remove this exception when it is merged."""
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+
+
+def _type_checking_lines(tree: ast.Module) -> set[int]:
+    lines: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            for child in node.body:
+                lines.update(range(child.lineno, child.end_lineno + 1))
+    return lines
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """The package modules ``name`` imports (anywhere in the file but TYPE_CHECKING blocks)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    skip = _type_checking_lines(tree)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if getattr(node, "lineno", None) in skip:
+            continue
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1]
+                                + ([base] if base else []))  # fmt: skip
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base
+                       for a in node.names]  # fmt: skip
+        else:
+            continue
+        out.update(t for t in targets if t in MODULES and t != name)
+    return out
+
+
+GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+
+
+def layer_of(module: str) -> int:
+    """The layer of a module: the longest entry of ``LAYERS`` it is or lies under."""
+    relative = module.removeprefix("spraysolver").removeprefix(".") or "spraysolver"
+    best, found = -1, None
+    for level, names in enumerate(LAYERS):
+        for entry in names:
+            if relative == entry or relative.startswith(entry + "."):
+                if len(entry) > best:
+                    best, found = len(entry), level
+    assert found is not None, f"{module} is in no layer of LAYERS"
+    return found
+
+
+def test_every_module_has_a_layer():
+    for module in MODULES:
+        layer_of(module)
+
+
+def test_no_upward_imports():
+    upward = sorted(
+        f"{a} (layer {layer_of(a)}) imports {b} (layer {layer_of(b)})"
+        for a, targets in GRAPH.items()
+        for b in targets
+        if layer_of(b) > layer_of(a)
+    )
+    assert not upward, "\n".join(upward)
+
+
+def _cycles() -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(GRAPH[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(GRAPH):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_import_cycles():
+    cycles = [c for c in _cycles() if frozenset(c) not in ALLOWED_CYCLES]
+    assert not cycles, cycles
+
+
+def test_the_graph_sees_function_local_imports():
+    # cli imports the simulation only inside its verbs: still an edge
+    assert "spraysolver.simulation" in GRAPH["spraysolver.cli"]
+    assert "spraysolver.case.build" in GRAPH["spraysolver.simulation"]
+
+
+def test_registries_and_the_case_schema_import_no_kernel():
+    """What ``spraysolver validate`` loads reaches no module of layers 2 and up outside
+    ``case`` (the kernels), except through ``case.build``."""
+    seen, todo = set(), ["spraysolver.case.load"]
+    while todo:
+        module = todo.pop()
+        if module in seen or module == "spraysolver.case.build":
+            continue
+        seen.add(module)
+        todo.extend(GRAPH[module])
+    kernels = sorted(m for m in seen if layer_of(m) in (2, 3))
+    assert not kernels, kernels
