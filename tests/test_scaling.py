@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from spraysolver.case.errors import ConfigError
+from spraysolver.case.load import validate_case
 from spraysolver.spray.injection import ConeInjector, InitialCloud, RosinRammler, spray_stream
 from spraysolver.spray.scaling import RULES, ScalingRule, round_parcels
 
@@ -72,7 +74,7 @@ def test_round_parcels():
 
 
 @pytest.mark.parametrize(
-    "kwargs",
+    "keys",
     [
         {"rule": "nonsense"},
         {"rule": "power"},
@@ -86,9 +88,17 @@ def test_round_parcels():
         {"rule": "fixed-per-cell", "nx_ref": 2.5},
     ],
 )
-def test_invalid_rules_are_rejected(kwargs):
-    with pytest.raises(ValueError):
-        ScalingRule(**kwargs)
+def test_invalid_rules_are_refused_by_the_schema(keys):
+    """The one check of a rule's keys is the case schema's (``ScalingRule`` does arithmetic)."""
+    raw = {
+        "mesh": {"dim": 1, "nx": 16},
+        "time": {"end": 1e-4},
+        "initial": {"type": "uniform", "rho": 1.2, "p": 101325.0},
+        "spray": {"cloud": [{"loading": 0.1, "size": {"type": "monodisperse", "d": 2e-5}}]},
+        "parcels": keys,
+    }
+    with pytest.raises(ConfigError, match=r"case.toml: parcels\."):
+        validate_case(raw, "case.toml")
 
 
 def test_bad_dim_and_nx():

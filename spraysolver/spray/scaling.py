@@ -36,11 +36,12 @@ RULES = ("fixed-total", "fixed-per-cell", "power", "target-order")
 
 @dataclass(frozen=True)
 class ScalingRule:
-    """A validated parcel-scaling rule.
+    """The arithmetic of a parcel-scaling rule.
 
-    ``exponent`` is used only by ``power`` and ``order`` only by ``target-order``; both must be
-    ``None`` for the other rules. ``n_ref`` (> 0, real) is the parcel number on the reference
-    mesh of ``nx_ref`` (>= 1) cells per direction.
+    ``exponent`` is used only by ``power`` and ``order`` only by ``target-order``. ``n_ref``
+    (> 0, real) is the parcel number on the reference mesh of ``nx_ref`` (>= 1) cells per
+    direction. The keys are checked where they are read, once, by the case schema
+    (``case.schema.ParcelsTable``, which a campaign's rules share); this class trusts them.
     """
 
     rule: str
@@ -48,24 +49,6 @@ class ScalingRule:
     order: float | None = None
     n_ref: float = 1000.0
     nx_ref: int = 64
-
-    def __post_init__(self) -> None:
-        if self.rule not in RULES:
-            raise ValueError(f"parcel rule {self.rule!r} is not one of {', '.join(RULES)}")
-        if self.rule == "power":
-            if self.exponent is None or not math.isfinite(self.exponent):
-                raise ValueError("rule 'power' needs a finite 'exponent' (b)")
-        elif self.exponent is not None:
-            raise ValueError(f"'exponent' applies only to rule 'power', not {self.rule!r}")
-        if self.rule == "target-order":
-            if self.order is None or not math.isfinite(self.order) or self.order <= 0:
-                raise ValueError("rule 'target-order' needs a finite 'order' p > 0")
-        elif self.order is not None:
-            raise ValueError(f"'order' applies only to rule 'target-order', not {self.rule!r}")
-        if not (math.isfinite(self.n_ref) and self.n_ref > 0):
-            raise ValueError(f"'n_ref' must be a finite number > 0, got {self.n_ref!r}")
-        if int(self.nx_ref) != self.nx_ref or self.nx_ref < 1:
-            raise ValueError(f"'nx_ref' must be an integer >= 1, got {self.nx_ref!r}")
 
     def exponent_b(self, dim: int) -> float:
         """The exponent ``b`` of ``ppc ∝ dx^-b``; ``-dim`` for ``fixed-total``."""
