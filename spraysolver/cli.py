@@ -30,9 +30,9 @@ BENCH_WORKLOADS_HELP = """workloads:
   parcels   the block parcel step with the full droplet models in parcel-steps/s, and
             the ratio to its plain-NumPy version
   startup   wall time of a small `spraysolver run` (sod-shock-tube) in a fresh interpreter"""
-"""The workloads of ``spraysolver.bench.WORKLOADS`` for ``bench --help`` (written out here so
-that the command line does not import the benchmarks; ``tests/test_package.py`` checks that
-every workload is named)."""
+"""The workloads of ``spraysolver.bench.workloads.WORKLOADS`` for ``bench --help`` (written
+out here so that the command line does not import the benchmarks; ``tests/test_package.py``
+checks that every workload is named)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -476,7 +476,7 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from spraysolver.bench import run_benchmarks
+    from spraysolver.bench.workloads import run_benchmarks
 
     return run_benchmarks(args.workloads, as_json=args.json)
 

@@ -15,7 +15,8 @@ import json
 import numpy as np
 import pytest
 
-from spraysolver import bench, cli
+from spraysolver import cli
+from spraysolver.bench import workloads as bench
 from spraysolver.spray.parcels import Parcels
 
 TINY = {"sizes": ((32, 32),), "steps": 2, "baseline_steps": 2, "repeats": 1}

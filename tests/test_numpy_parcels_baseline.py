@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from spraysolver import bench
+from spraysolver.bench import workloads as bench
 
 RTOL = 1e-12
 N_PARCELS = 2000

@@ -22,7 +22,7 @@ import pytest
 from conftest import CASES, REPO
 
 import spraysolver
-from spraysolver import bench
+from spraysolver.bench import workloads as bench
 from spraysolver.cli import BENCH_WORKLOADS_HELP, build_parser
 
 PACKAGE = Path(spraysolver.__file__).resolve().parent

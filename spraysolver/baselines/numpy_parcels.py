@@ -445,7 +445,7 @@ def _main() -> None:
     parser.add_argument("n_parcels", type=int, nargs="?", default=1_000_000)
     parser.add_argument("--steps", type=int, default=2)
     args = parser.parse_args()
-    from spraysolver.bench import parcel_case
+    from spraysolver.bench.workloads import parcel_case
     from spraysolver.coupling.interpolation import grid_arguments
     from spraysolver.spray.fuels import AIR, FUELS
 

@@ -7,20 +7,14 @@ command-line name to that function, so a new workload (``parcels``, ``coupled``)
 function plus one registry line. Workload functions take their sizes and step counts as
 keyword arguments; the defaults are the benchmark, small values make a fast test.
 
-Timing rules (see ``docs/performance.md``): one warm-up call first, so numba compilation or
-cache loading is excluded from the throughput and reported separately; the state is reset
-before every repeat so that every repeat does identical work; the median of the repeats is
-the value and the min/max give the spread. Everything runs on one thread (the numba kernels
-are serial, and NumPy's elementwise operations are single-threaded).
+The timing rules are those of ``spraysolver.bench.common``. Everything runs on one thread
+(the numba kernels are serial, and NumPy's elementwise operations are single-threaded).
 """
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
-import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -30,78 +24,26 @@ from collections.abc import Callable, Iterator
 from functools import cache
 from pathlib import Path
 from types import ModuleType
-from typing import NamedTuple
 
 import numpy as np
 
-import spraysolver
-
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-
-SIDES = ("x_low", "x_high", "y_low", "y_high")
-BENCH_CASES = Path(spraysolver.__file__).resolve().parent / "bench_cases"
-"""The example cases the benchmarks run, shipped with the package (package data): copies of
-``cases/sod-shock-tube`` and ``cases/spray-jet-2d`` (``tests/test_package.py`` checks that
-they are the same files)."""
-
-
-class Result(NamedTuple):
-    """One measured configuration: the JSON record and its one-line human summary."""
-
-    record: dict[str, object]
-    text: str
-
-
-class BenchmarkError(RuntimeError):
-    """A workload could not be measured (the message says why)."""
-
-
-def _median_spread(values: list[float]) -> dict[str, float]:
-    """Median, min, max and relative spread ``(max - min) / median`` of the repeats."""
-    median = statistics.median(values)
-    return {
-        "median": median,
-        "min": min(values),
-        "max": max(values),
-        "spread": (max(values) - min(values)) / median if median else math.nan,
-    }
-
-
-def _repeated_rates(
-    advance: Callable[[float], None],
-    U: np.ndarray,
-    U0: np.ndarray,
-    dt: float,
-    steps: int,
-    repeats: int,
-    cells: int,
-) -> dict[str, float]:
-    """Cell-updates/s of ``repeats`` runs of ``steps`` steps, each from the state ``U0``."""
-    rates = []
-    for _ in range(repeats):
-        np.copyto(U, U0)
-        rates.append(cells * steps / _time_steps(advance, dt, steps))
-    return _median_spread(rates)
-
-
-def _time_steps(advance: Callable[[float], None], dt: float, steps: int) -> float:
-    """Wall seconds of ``steps`` calls of ``advance(dt)``."""
-    start = time.perf_counter()
-    for _ in range(steps):
-        advance(dt)
-    return time.perf_counter() - start
-
-
-def _steps_for(advance: Callable[[float], None], dt: float, seconds: float) -> int:
-    """Number of steps that lasts about ``seconds``, from a short doubling probe."""
-    probe = max(0.05, 0.1 * seconds)
-    n = 1
-    while True:
-        elapsed = _time_steps(advance, dt, n)
-        if elapsed >= probe or n >= 1 << 20:
-            return max(1, math.ceil(seconds * n / elapsed))
-        n *= 2
-
+from spraysolver.bench.common import (
+    BENCH_CASES,
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_OK,
+    SIDES,
+    BenchmarkError,
+    Result,
+    finite,
+    load_baseline,
+    machine_info,
+    median_spread,
+    repeated_rates,
+    steps_for,
+    time_steps,
+)
+from spraysolver.bench.coupled import coupled_workload
 
 # --- gas ----------------------------------------------------------------------------------
 
@@ -165,15 +107,6 @@ def gas_case(nx: int, ny: int, transport: str = "inviscid"):
     return gas, gas.U.copy(), dt
 
 
-@cache
-def load_baseline(name: str) -> tuple[ModuleType | None, str]:
-    """``(spraysolver.baselines.<name>, "")``, or ``(None, why it is unavailable)``."""
-    try:
-        return importlib.import_module(f"spraysolver.baselines.{name}"), ""
-    except Exception as err:  # a broken baseline must not hide the numba figures
-        return None, f"spraysolver.baselines.{name} failed to load: {type(err).__name__}: {err}"
-
-
 def numpy_baseline() -> tuple[ModuleType | None, str]:
     """The NumPy version of the gas scheme, ``spraysolver/baselines/numpy_gas.py``."""
     return load_baseline("numpy_gas")
@@ -219,7 +152,7 @@ def _time_split(gas, dt: float, steps: int) -> dict[str, float | None]:
     gas.update_primitives = timed("update_primitives", update)
     gas._stage = timed("stage", stage)
     try:
-        total = _time_steps(gas.advance, dt, steps)
+        total = time_steps(gas.advance, dt, steps)
     finally:
         del gas.update_primitives  # back to the method
         gas._stage = stage
@@ -290,8 +223,8 @@ def gas_workload(
         gas, U0, dt = gas_case(nx, ny)
         gas.advance(dt)
         warmup = time.perf_counter() - start
-        n_steps = steps or _steps_for(gas.advance, dt, seconds)
-        numba_stats = _repeated_rates(gas.advance, gas.U, U0, dt, n_steps, repeats, cells)
+        n_steps = steps or steps_for(gas.advance, dt, seconds)
+        numba_stats = repeated_rates(gas.advance, gas.U, U0, dt, n_steps, repeats, cells)
         np.copyto(gas.U, U0)
         split = _time_split(gas, dt, max(2, n_steps // 3))
         origin, cache_dir = _kernel_origin(getattr(gas, "_stage", None))
@@ -305,11 +238,11 @@ def gas_workload(
                 integrator=GAS_SCHEME["integrator"], boundaries="periodic",
             )  # fmt: skip
             np.copyto(solver.U, U0)
-            b_warmup = _time_steps(solver.advance, dt, 1)
+            b_warmup = time_steps(solver.advance, dt, 1)
             b_steps = baseline_steps or max(2, math.ceil(baseline_seconds / b_warmup))
-            base = _repeated_rates(solver.advance, solver.U, U0, dt, b_steps, repeats, cells)
+            base = repeated_rates(solver.advance, solver.U, U0, dt, b_steps, repeats, cells)
             np.copyto(gas.U, U0)
-            _time_steps(gas.advance, dt, b_steps)
+            time_steps(gas.advance, dt, b_steps)
             max_diff = _max_relative_difference(gas.interior(gas.U), solver.interior(solver.U))
         ratio = numba_stats["median"] / base["median"] if base["median"] else None
 
@@ -435,7 +368,7 @@ def startup_workload(
             wall, info = _run_case(case_dir, nx, Path(tmp) / f"run{k}")
             walls.append(wall)
             infos.append(info)
-    stats = _median_spread(walls)
+    stats = median_spread(walls)
     in_run = [i["wall_time_s"] for i in infos if "wall_time_s" in i]
     record.update(
         value=stats["median"],
@@ -563,7 +496,7 @@ def parcels_workload(
             for _ in range(n_steps):
                 advance(state)
             rates.append(n_parcels * n_steps / (time.perf_counter() - t0))
-        return _median_spread(rates)
+        return median_spread(rates)
 
     start = time.perf_counter()
     step({k: v.copy() for k, v in state0.items()})
@@ -638,8 +571,8 @@ def gas_laminar_workload(
         for transport in ("inviscid", "laminar"):
             gas, U0, dt = gas_case(nx, ny, transport)
             gas.advance(dt)  # compile or load
-            n_steps = _steps_for(gas.advance, dt, seconds)
-            rates[transport] = _repeated_rates(gas.advance, gas.U, U0, dt, n_steps, repeats, cells)
+            n_steps = steps_for(gas.advance, dt, seconds)
+            rates[transport] = repeated_rates(gas.advance, gas.U, U0, dt, n_steps, repeats, cells)
         laminar, inviscid = rates["laminar"]["median"], rates["inviscid"]["median"]
         record = {
             "workload": "gas-laminar",
@@ -667,13 +600,6 @@ def gas_laminar_workload(
 # --- registry and entry point ---------------------------------------------------------------
 
 
-def coupled_workload(**sizes: int) -> Iterator[Result]:
-    """The coupled step of spray-jet-2d (``spraysolver.bench_coupled``)."""
-    from spraysolver.bench_coupled import coupled_workload as workload
-
-    return workload(**sizes)
-
-
 WORKLOADS: dict[str, Callable[[], Iterator[Result]]] = {
     "gas": gas_workload,
     "gas-laminar": gas_laminar_workload,
@@ -682,40 +608,6 @@ WORKLOADS: dict[str, Callable[[], Iterator[Result]]] = {
     "startup": startup_workload,
 }
 """Command-line name of each workload and the function that measures it."""
-
-
-@cache
-def machine_info() -> dict[str, object]:
-    """CPU model, core counts and library versions, added to every JSON record."""
-    import numba
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
-            for line in cpuinfo:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
-    return {
-        "cpu_model": cpu,
-        "cpu_count": os.cpu_count(),
-        "cpu_usable": usable,
-        "threads": 1,
-        "python_version": platform.python_version(),
-        "numpy_version": np.__version__,
-        "numba_version": numba.__version__,
-        "spraysolver_version": spraysolver.__version__,
-    }
-
-
-def _finite(value: object) -> object:
-    """JSON has no NaN or infinity: such floats become null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def run_benchmarks(workloads: list[str], as_json: bool = False) -> int:
@@ -738,7 +630,7 @@ def run_benchmarks(workloads: list[str], as_json: bool = False) -> int:
         try:
             for result in WORKLOADS[name]():
                 if as_json:
-                    record = {k: _finite(v) for k, v in result.record.items()}
+                    record = {k: finite(v) for k, v in result.record.items()}
                     record.update(machine_info())
                     print(json.dumps(record, allow_nan=False), flush=True)
                 else:

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spraysolver.bench import BENCH_CASES, Result, _median_spread
+from spraysolver.bench.common import BENCH_CASES, Result, median_spread
 
 CASE = BENCH_CASES / "spray-jet-2d"
 TARGET_RATIO = 1.5
@@ -104,7 +104,7 @@ def coupled_workload(
         walls.append(time.perf_counter() - t0)
         parcel_steps += n
     total = sum(walls)
-    step_s = _median_spread(walls)
+    step_s = median_spread(walls)
     split = {f"split_{k}": v / total for k, v in sorted(timers.items())}
     split["split_other"] = 1.0 - sum(split.values())
 
@@ -158,7 +158,7 @@ def _standalone_gas(sim, U: np.ndarray, dt: float, steps: int) -> float:
         advance(sim.gas, dt)
         times.append(time.perf_counter() - t0)
     np.copyto(sim.gas.U, U)
-    return _median_spread(times)["median"]
+    return median_spread(times)["median"]
 
 
 def _standalone_parcels(sim, dt: float, steps: int) -> float:
@@ -179,4 +179,4 @@ def _standalone_parcels(sim, dt: float, steps: int) -> float:
             dt, spray.fuel_params, spray.carrier_params, spray.d2_rate, True, 0.0,
         )  # fmt: skip
         times.append(time.perf_counter() - t0)
-    return _median_spread(times)["median"]
+    return median_spread(times)["median"]
