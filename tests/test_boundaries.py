@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import case_from_dict, interior, simulate
+from helpers import case_from_dict, interior, simulate
 
 R_AIR = 8.314462618 / 0.0289647  # J kg-1 K-1, the default carrier
 RHO0, U0, P0 = 1.2, 800.0, 1.0e5  # u > c = 342 m/s: supersonic, every wave leaves downstream

@@ -21,7 +21,7 @@ import cf_xarray  # noqa: F401  (registers the .cf accessor)
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CASES
+from helpers import CASES
 
 from spraysolver.cli import main
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CASES, shipped_case
+from helpers import CASES, shipped_case
 
 from spraysolver.cli import main
 from spraysolver.simulation import Interrupted, Simulation

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 import xarray as xr
-from conftest import CASES
+from helpers import CASES
 
 # density wave on 48 x 48 cells: 26 outputs, ~2-5 s of run on the loaded 2-core VM, so
 # that the readers see many versions of the file (the holder opens it after the first)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import case_from_dict, interior, shipped_case, simulate
+from helpers import case_from_dict, interior, shipped_case, simulate
 
 from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y
 

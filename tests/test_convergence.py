@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import shipped_case, simulate
+from helpers import shipped_case, simulate
 
 CROSSING = 5.0e-3  # s: the wave (200 m/s in x and y) crosses the 1 m box once
 

@@ -6,7 +6,7 @@ import tomllib
 
 import numpy as np
 import pytest
-from conftest import case_from_dict, interior, simulate
+from helpers import case_from_dict, interior, simulate
 
 from spraysolver.config import ConfigError
 from spraysolver.simulation import Simulation

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import shipped_case
+from helpers import shipped_case
 
 from spraysolver.simulation import Simulation
 

@@ -9,7 +9,7 @@ import shutil
 import time
 
 import pytest
-from conftest import CASES
+from helpers import CASES
 
 from spraysolver import simulation
 from spraysolver.cli import main

@@ -8,7 +8,7 @@ import tomllib
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CASES
+from helpers import CASES
 
 from spraysolver.cli import main
 from spraysolver.config import load_case, validate_case

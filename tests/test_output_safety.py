@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import xarray as xr
-from conftest import CASES
+from helpers import CASES
 
 from spraysolver.cli import main
 

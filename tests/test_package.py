@@ -19,7 +19,7 @@ import venv
 from pathlib import Path
 
 import pytest
-from conftest import CASES, REPO
+from helpers import CASES, REPO
 
 import spraysolver
 from spraysolver.bench import workloads as bench

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import shipped_case
+from helpers import shipped_case
 
 from spraysolver.coupling.deposition import boundary_codes, deposit
 from spraysolver.coupling.interpolation import INTERPOLATIONS, grid_arguments, interpolate

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import case_from_dict, shipped_case
+from helpers import case_from_dict, shipped_case
 
 from spraysolver.simulation import Simulation
 from spraysolver.spray.fuels import FUELS, liquid_density

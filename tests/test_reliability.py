@@ -24,7 +24,7 @@ import netCDF4
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CASES, shipped_case
+from helpers import CASES, shipped_case
 from test_campaign import CAMPAIGN, RUNS, edit
 
 CASE = CASES / "evaporating-cloud-1d"
@@ -534,7 +534,7 @@ def test_a_signal_after_the_last_step_reaches_the_handler_of_the_caller(tmp_path
     # handler; a signal that lands after a run's last step (here: sent by the last output's
     # callback, after which the step loop never looks at it again) must still reach that
     # handler once the run has completed, not be dropped with the run's own handler
-    from conftest import shipped_case
+    from helpers import shipped_case
 
     from spraysolver.simulation import Simulation
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import shipped_case, simulate
 from exact_riemann import cell_averages
+from helpers import shipped_case, simulate
 
 LEFT = (1.0, 0.0, 1.0e5)  # rho (kg m-3), u (m s-1), p (Pa), as in the case file
 RIGHT = (0.125, 0.0, 1.0e4)

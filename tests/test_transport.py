@@ -28,7 +28,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import case_from_dict
+from helpers import case_from_dict
 
 from spraysolver.gas.boundaries import BoundaryCondition
 from spraysolver.gas.solver import Gas
