@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import X86_SIMD
 from scipy.integrate import solve_ivp
 
 from spraysolver.gas.thermo import R_UNIVERSAL
@@ -313,17 +314,20 @@ def test_params_tuples_hold_every_slot_and_wrong_arrays_are_refused():
         advance_droplets(*one, *g, 1e-5, fp[:-1], CARRIER, codes, 0.0, np.zeros((5, 1)))
 
 
+@X86_SIMD
 def test_the_droplet_pass_is_vectorised_without_libm_calls():
     """The parcel step's cost is this loop: it must compile to packed (SIMD) divisions,
     which scalar code never uses, and call no C-library transcendental (a call keeps a loop
     scalar; ``spraysolver.vecmath`` exists to avoid them). Compiled afresh (the on-disk cache
-    keeps no assembly to inspect)."""
+    keeps no assembly to inspect), with the LLVM options spraysolver's kernels compile with."""
     import re
 
     import numba
 
+    from spraysolver.jit import set_llvm_options
     from spraysolver.spray.droplet import droplet_pass
 
+    set_llvm_options()
     fresh = numba.njit(error_model="numpy")(droplet_pass.py_func)
     n = 16
     state = [np.full(n, x) for x in (5.0, 0.0, 30e-6, 300.0, 1.0)]

@@ -9,8 +9,10 @@ import re
 import numba
 import numpy as np
 import pytest
+from helpers import X86_SIMD
 
 from spraysolver import vecmath
+from spraysolver.jit import set_llvm_options
 
 
 def flushed_exp(x, out=None):
@@ -134,8 +136,12 @@ def test_simd_lanes_and_scalar_calls_give_the_same_bits(name):
     np.testing.assert_array_equal(evaluate(name, x), scalar)
 
 
+@X86_SIMD
 def test_the_loop_is_vectorised():
     """The point of the module: LLVM turns the loop into SIMD code (packed double
-    operations in the assembly) where a libm call would keep it scalar."""
+    operations in the assembly) where a libm call would keep it scalar (the loop compiled
+    with the LLVM options spraysolver's kernels compile with)."""
+    set_llvm_options()
+    evaluate("exp", np.ones(4))  # compiled here if no other test has
     asm = LOOPS["exp"].inspect_asm(LOOPS["exp"].signatures[0])
     assert re.search(r"\bv?mulpd\s", asm)  # scalar code multiplies with mulsd only
