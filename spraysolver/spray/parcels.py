@@ -116,10 +116,6 @@ class Tally:
         return self
 
 
-Outflow = Tally
-"""The tally of parcels that left through outflow sides (same fields as :class:`Tally`)."""
-
-
 @dataclass
 class ParcelBatch:
     """A batch of new parcels (what injectors and initial clouds return), SI units.
