@@ -91,10 +91,10 @@ def test_compaction_keeps_mass_exactly_and_order():
     assert mom[0] + removed.momentum_x + outflow.momentum_x == pytest.approx(mom0[0], rel=1e-12)
     assert mom[1] + removed.momentum_y + outflow.momentum_y == pytest.approx(mom0[1], rel=1e-12)
     assert p.removed.mass == removed.mass and p.outflow.mass == outflow.mass
-    # remove_dead after a sub-model kills more parcels: accumulates, never silent
+    # compact after a sub-model kills more parcels: accumulates, never silent
     p.status[::3] = DEAD
     m1 = p.mass(RHO_L)
-    gone = p.remove_dead(RHO_L)
+    gone, _ = p.compact(RHO_L)
     assert p.mass(RHO_L) + gone.mass == pytest.approx(m1, rel=1e-14)
     assert p.removed.mass == pytest.approx(removed.mass + gone.mass, rel=1e-15)
 
@@ -105,7 +105,7 @@ def test_per_parcel_density():
     rho = rng.uniform(600, 800, p.n)
     want = math.fsum(p.count * droplet_mass(p.d, rho))
     p.status[:] = DEAD
-    assert p.remove_dead(rho).mass == pytest.approx(want, rel=1e-14)
+    assert p.compact(rho)[0].mass == pytest.approx(want, rel=1e-14)
     assert p.n == 0
 
 

@@ -276,10 +276,6 @@ class Parcels:
         self.outflow += outflow
         return removed, outflow
 
-    def remove_dead(self, rho_l: np.ndarray | float) -> Tally:
-        """Remove the parcels marked ``DEAD``; returns what was removed (see :meth:`compact`)."""
-        return self.compact(rho_l)[0]
-
     def _rho(self, rho_l: np.ndarray | float) -> np.ndarray:
         rho = np.ascontiguousarray(rho_l, dtype=np.float64).ravel()
         if rho.size not in (1, self.n):
