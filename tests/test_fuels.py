@@ -129,7 +129,7 @@ def test_custom_fuel_from_dict_round_trip_and_validation():
         density=700.0, cp_liquid=2000.0, cp_vapour=1800.0, diffusion_volume=150.0,
         vapour_viscosity=8e-6, vapour_conductivity=0.02,
     )  # fmt: skip
-    custom = fl.get_fuel(raw)
+    custom = Fuel.from_dict(raw)
     p = custom.params
     assert fl.liquid_density(350.0, p) == 700.0
     assert fl.liquid_heat_capacity(350.0, p) == 2000.0
@@ -148,8 +148,6 @@ def test_custom_fuel_from_dict_round_trip_and_validation():
     ):
         with pytest.raises(ValueError, match=key):
             Fuel.from_dict(bad)
-    with pytest.raises(ValueError, match="unknown fuel"):
-        fl.get_fuel("kerosene")
 
 
 CUSTOM = dict(

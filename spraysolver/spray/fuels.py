@@ -609,13 +609,3 @@ FUELS: dict[str, Fuel] = {
     ),
 }
 """The fuel library by case-file name."""
-
-
-def get_fuel(spec: str | Mapping) -> Fuel:
-    """A library fuel by name, or a custom fuel from a table of plain numbers."""
-    if isinstance(spec, str):
-        try:
-            return FUELS[spec]
-        except KeyError:
-            raise ValueError(f"unknown fuel '{spec}'; known: {sorted(FUELS)}") from None
-    return Fuel.from_dict(spec)
