@@ -18,7 +18,7 @@ Layers, lowest first; a module may import from its own layer or a lower one only
 4. ``case`` (schema < errors < rules < load < build, docs).
 5. ``output``, ``checkpoint``, ``dirlock`` (files of a run).
 6. ``simulation`` (the step loop).
-7. ``campaign``, ``analysis``, ``baselines``, ``bench``, ``bench_coupled``.
+7. ``campaign``, ``analysis``, ``baselines``, ``bench``.
 8. ``cli``, ``__main__``.
 """
 
@@ -39,14 +39,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("case",),
     ("output", "checkpoint", "dirlock"),
     ("simulation",),
-    ("campaign", "analysis", "baselines", "bench", "bench_coupled"),
+    ("campaign", "analysis", "baselines", "bench"),
     ("cli", "__main__"),
 )
-
-ALLOWED_CYCLES = {frozenset({"spraysolver.bench", "spraysolver.bench_coupled"})}
-"""Cycles left for another branch to remove. TODO: bench <-> bench_coupled goes with the
-bench/ package of the issue-15 edges branch; remove this exception when it is merged."""
-
 
 def _module_name(path: Path) -> str:
     parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
@@ -156,7 +151,7 @@ def _cycles() -> list[list[str]]:
 
 
 def test_no_import_cycles():
-    cycles = [c for c in _cycles() if frozenset(c) not in ALLOWED_CYCLES]
+    cycles = _cycles()
     assert not cycles, cycles
 
 

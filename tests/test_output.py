@@ -8,7 +8,7 @@ import tomllib
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CASES
+from helpers import CASES
 
 from spraysolver.case.load import load_case, validate_case
 from spraysolver.cli import main

@@ -19,10 +19,10 @@ import venv
 from pathlib import Path
 
 import pytest
-from conftest import CASES, REPO
+from helpers import CASES, REPO
 
 import spraysolver
-from spraysolver import bench
+from spraysolver.bench import workloads as bench
 from spraysolver.cli import BENCH_WORKLOADS_HELP, build_parser
 
 PACKAGE = Path(spraysolver.__file__).resolve().parent

@@ -117,10 +117,6 @@ class Tally:
         return self
 
 
-Outflow = Tally
-"""The tally of parcels that left through outflow sides (same fields as :class:`Tally`)."""
-
-
 @dataclass
 class ParcelBatch:
     """A batch of new parcels (what injectors and initial clouds return), SI units.
@@ -280,10 +276,6 @@ class Parcels:
         self.removed += removed
         self.outflow += outflow
         return removed, outflow
-
-    def remove_dead(self, rho_l: np.ndarray | float) -> Tally:
-        """Remove the parcels marked ``DEAD``; returns what was removed (see :meth:`compact`)."""
-        return self.compact(rho_l)[0]
 
     def _rho(self, rho_l: np.ndarray | float) -> np.ndarray:
         rho = np.ascontiguousarray(rho_l, dtype=np.float64).ravel()
