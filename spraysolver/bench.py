@@ -116,10 +116,11 @@ GAS_RATIO_TARGET = 20.0
 
 @cache
 def _mixture():
+    from spraysolver.gas.models import AIR_CP, AIR_MOLAR_MASS
     from spraysolver.gas.thermo import Mixture
 
     # air and n-decane vapour (kg/mol, J/(kg K)): gamma runs from 1.40 (Y = 0) to ~1.04 (Y = 1)
-    return Mixture.from_species(0.028965, 1005.0, 0.14228, 1650.0)
+    return Mixture.from_species(AIR_MOLAR_MASS, AIR_CP, 0.14228, 1650.0)
 
 
 def gas_case(nx: int, ny: int, transport: str = "inviscid"):

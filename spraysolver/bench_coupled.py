@@ -71,7 +71,8 @@ def coupled_workload(
 ) -> Iterator[Result]:
     """The coupled step of spray-jet-2d at ``nx x ny`` with ``n_parcels`` parcels."""
     from spraysolver.config import load_case
-    from spraysolver.coupling.deposition import DEPOSITIONS, deposit
+    from spraysolver.coupling.deposition import deposit
+    from spraysolver.coupling.models import DEPOSITION
     from spraysolver.simulation import Simulation
 
     record: dict[str, object] = {
@@ -114,7 +115,7 @@ def coupled_workload(
     p = spray.parcels
     A = np.zeros_like(gas.U[0])
     amounts = np.ones(p.n)
-    args = (*coupler._grid, coupler._bc, DEPOSITIONS[sim.case.coupling.deposition], *coupler._h)
+    args = (*coupler._grid, coupler._bc, DEPOSITION.code(sim.case.coupling.deposition), *coupler._h)
     deposit(A, amounts, p.x, p.y, *args)  # compile / load
     t0 = time.perf_counter()
     for _ in range(5):  # the five source components

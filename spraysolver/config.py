@@ -31,13 +31,10 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 from pydantic.fields import FieldInfo
 
-from spraysolver.coupling.deposition import DEPOSITIONS
-from spraysolver.coupling.interpolation import INTERPOLATIONS
+from spraysolver.coupling.models import DEPOSITION, INTERPOLATION
+from spraysolver.gas.models import AIR_CP, AIR_MOLAR_MASS, TRANSPORT
 from spraysolver.gas.thermo import R_UNIVERSAL
-from spraysolver.gas.transport import TRANSPORT
-from spraysolver.spray.droplet import DRAG, EVAPORATION, HEAT
-from spraysolver.spray.fuels import FUELS
-from spraysolver.spray.injection import SAMPLING_METHODS
+from spraysolver.spray.models import DRAG, EVAPORATION, FUEL, HEAT, SAMPLING
 from spraysolver.spray.parcels import Parcels as ParcelStore
 from spraysolver.spray.scaling import RULES as PARCEL_RULES
 
@@ -336,19 +333,19 @@ class Spray(_Strict):
     stick at walls (``walls``). The vapour species of the gas is the fuel's vapour.
     """
 
-    fuel: Literal[tuple(FUELS) + ("custom",)] = Field(  # type: ignore[valid-type]
+    fuel: Literal[FUEL.names + ("custom",)] = Field(  # type: ignore[valid-type]
         "n-heptane", description='liquid from the fuel library, or "custom"'
     )
     custom_fuel: CustomFuel | None = Field(
         None, description='the liquid when fuel = "custom", see [spray.custom_fuel]'
     )
-    drag: Literal[tuple(DRAG)] = Field(  # type: ignore[valid-type]
+    drag: Literal[DRAG.names] = Field(  # type: ignore[valid-type]
         "schiller-naumann", description="drag law"
     )
-    heat: Literal[tuple(HEAT)] = Field(  # type: ignore[valid-type]
+    heat: Literal[HEAT.names] = Field(  # type: ignore[valid-type]
         "ranz-marshall", description="heat transfer"
     )
-    evaporation: Literal[tuple(EVAPORATION)] = Field(  # type: ignore[valid-type]
+    evaporation: Literal[EVAPORATION.names] = Field(  # type: ignore[valid-type]
         "spalding", description="evaporation model"
     )
     d2_rate: Positive | None = Field(
@@ -380,7 +377,7 @@ class Parcels(_Strict):
     )
     n_ref: Positive = Field(1000.0, description="parcels per source on the reference mesh")
     nx_ref: int = Field(64, ge=1, le=INT64_MAX, description="cells in x of the reference mesh")
-    sampling: Literal[SAMPLING_METHODS] = Field(  # type: ignore[valid-type]
+    sampling: Literal[SAMPLING.names] = Field(  # type: ignore[valid-type]
         "random",
         description="unit sequence behind positions, sizes and angles: pseudo-random, "
         "stratified (one point per stratum), scrambled Sobol', or a deterministic lattice",
@@ -397,10 +394,10 @@ class Coupling(_Strict):
     their step: first order, for comparison.
     """
 
-    interpolation: Literal[tuple(INTERPOLATIONS)] = Field(  # type: ignore[valid-type]
+    interpolation: Literal[INTERPOLATION.names] = Field(  # type: ignore[valid-type]
         "linear", description="gas -> parcel interpolation"
     )
-    deposition: Literal[tuple(DEPOSITIONS)] = Field(  # type: ignore[valid-type]
+    deposition: Literal[DEPOSITION.names] = Field(  # type: ignore[valid-type]
         "nearest", description="parcel -> gas source deposition kernel"
     )
     bandwidth: Positive = Field(
@@ -422,7 +419,7 @@ class Species(_Strict):
     )
 
 
-AIR = Species(molar_mass=0.0289647, cp=1004.5)
+AIR = Species(molar_mass=AIR_MOLAR_MASS, cp=AIR_CP)
 N_HEPTANE_VAPOR = Species(molar_mass=0.100204, cp=2240.0)
 
 
@@ -435,7 +432,7 @@ class Gas(_Strict):
     )
     carrier: Species = Field(AIR, description="carrier gas (default: air)")
     vapor: Species = Field(N_HEPTANE_VAPOR, description="fuel vapour (default: n-heptane)")
-    transport: Literal[tuple(TRANSPORT)] = Field(  # type: ignore[valid-type]
+    transport: Literal[TRANSPORT.names] = Field(  # type: ignore[valid-type]
         "inviscid",
         description="inviscid (Euler) or laminar: viscous stresses, heat conduction and "
         "vapour diffusion (mixture properties of the spray's fuel vapour, n-heptane's without "

@@ -46,6 +46,9 @@ class Model:
     flags: frozenset[str] = field(default_factory=frozenset)
     """Properties other code asks about (e.g. ``"film"`` for evaporation models that solve
     the Spalding film), so that no code infers them from the order of the codes."""
+    data: tuple[Any, ...] = ()
+    """Constants of the model that are data rather than code (e.g. an integrator's stage
+    coefficients)."""
 
     def load(self) -> Any:
         """The implementing object named by ``impl``."""

@@ -20,7 +20,6 @@ from spraysolver.grid import Grid
 from spraysolver.spray.droplet import resolve_models
 from spraysolver.spray.fuels import FUELS, Carrier, Fuel, liquid_density
 from spraysolver.spray.injection import (
-    INJECTORS,
     UNIFORM,
     FourierProfile,
     InitialCloud,
@@ -31,6 +30,7 @@ from spraysolver.spray.injection import (
     injector_stream,
     size_distribution,
 )
+from spraysolver.spray.models import INJECTOR
 from spraysolver.spray.parcels import boundary_codes, sides_from_gas
 from spraysolver.spray.scaling import ScalingRule
 from spraysolver.spray.spray import Spray
@@ -99,7 +99,7 @@ def build_spray(case: config.Case, grid: Grid, carrier: Carrier, gas_kinds: dict
             if inj.type == "cone":
                 where["half_angle"] = inj.half_angle
         injectors.append(
-            INJECTORS[inj.type](
+            INJECTOR[inj.type].load()(
                 direction=direction, speed=inj.speed,
                 mass_flow_rate=inj.mass_flow_rate, start=inj.start, duration=inj.duration,
                 size=build_size(inj.size), rho_l=fuel_density(fuel, inj.T), T=inj.T,

@@ -9,10 +9,11 @@ import pytest
 from conftest import case_from_dict, interior, simulate
 
 from spraysolver.config import ConfigError
+from spraysolver.coupling.models import DEPOSITION
 from spraysolver.simulation import Simulation
 from spraysolver.spray.spray import liquid_totals
 
-DEPOSITIONS = ["nearest", "linear", "quadratic", "epanechnikov"]
+DEPOSITIONS = DEPOSITION.names
 
 # Relative round-off budget of a whole run: each step adds a few ulps (1e-16) of the totals
 # to the drift (a random walk over ~100-300 steps stays far below 1e-12); the issue's
@@ -111,9 +112,10 @@ def test_one_way_coupling_leaves_the_gas_untouched():
     np.testing.assert_array_equal(interior(one), interior(gas_only))
     assert not np.array_equal(interior(two), interior(gas_only))
     # and the droplets still evaporate in the one-way run (they just do not act back)
-    assert one.series()["liquid_mass"] < 0.9 * simulate(
-        case_from_dict(spray_box(1)), end=0.0
-    ).series()["liquid_mass"]
+    assert (
+        one.series()["liquid_mass"]
+        < 0.9 * simulate(case_from_dict(spray_box(1)), end=0.0).series()["liquid_mass"]
+    )
 
 
 def test_no_evaporation_keeps_the_liquid_mass_exactly():
@@ -271,7 +273,6 @@ def test_ballistic_injector_penetration_and_injected_mass():
         # (speed * dt ~ 0.2 mm at this CFL) plus one parcel spacing (speed * 0.5 us)
         dt = sim.stable_dt()[0]
         assert abs(s["penetration"] - 0.95 * speed * t) <= speed * (dt + 0.5e-6)
-
 
 
 @pytest.mark.parametrize("deposition", DEPOSITIONS)

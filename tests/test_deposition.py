@@ -15,20 +15,13 @@ import pytest
 from numba import njit
 from scipy import integrate
 
-from spraysolver.coupling import (
-    BOUNDARY_CODES,
-    DEPOSITIONS,
-    INTERPOLATIONS,
-    bandwidth_cells,
-    boundary_codes,
-    deposit,
-    grid_arguments,
-    interpolate,
-)
-from spraysolver.gas.boundaries import BOUNDARY_KINDS
+from spraysolver.coupling.deposition import bandwidth_cells, boundary_codes, deposit
+from spraysolver.coupling.interpolation import grid_arguments, interpolate
+from spraysolver.coupling.models import DEPOSITION, INTERPOLATION
+from spraysolver.gas.models import SIDE_INFLOW, SIDE_PERIODIC, SIDE_WALL
 from spraysolver.grid import Grid
 
-KINDS = tuple(DEPOSITIONS)
+KINDS = DEPOSITION.names
 H_CELLS = 1.5  # Epanechnikov half-width used by default (cells)
 
 
@@ -43,7 +36,7 @@ def deposit_on(grid: Grid, amounts, px, py=None, kind="nearest", bc=(0, 0, 0, 0)
     hx, hy = (h, h) if np.isscalar(h) else h
     bc = np.asarray(bc, dtype=np.int64)
     amounts = np.broadcast_to(np.asarray(amounts, dtype=float), px.shape).copy()
-    deposit(A, amounts, px, py, *grid_arguments(grid), bc, DEPOSITIONS[kind], hx, hy)
+    deposit(A, amounts, px, py, *grid_arguments(grid), bc, DEPOSITION.code(kind), hx, hy)
     return A
 
 
@@ -121,11 +114,11 @@ def cloud_transform(kind: str, t: np.ndarray, h: float = H_CELLS) -> np.ndarray:
 # conservation, partition of unity, locality
 
 
-def test_boundary_codes_follow_the_gas_boundary_kinds():
-    assert tuple(BOUNDARY_CODES) == BOUNDARY_KINDS
-    assert list(BOUNDARY_CODES.values()) == list(range(len(BOUNDARY_KINDS)))
-    np.testing.assert_array_equal(boundary_codes({"x_low": "wall", "x_high": "inflow"}),
-                                  [1, 3, 0, 0])  # fmt: skip
+def test_boundary_codes_are_the_gas_side_codes():
+    np.testing.assert_array_equal(
+        boundary_codes({"x_low": "wall", "x_high": "inflow"}),
+        [SIDE_WALL, SIDE_INFLOW, SIDE_PERIODIC, SIDE_PERIODIC],
+    )
 
 
 SIDE_PAIRS = [("periodic", "periodic"), ("wall", "wall"), ("outflow", "inflow"), ("inflow", "wall")]
@@ -363,7 +356,7 @@ M_P, TAU_P, N_DROPLETS = 1.0e-9, 1.0e-3, 1.0e6  # kg, s, droplets in the 1 m dom
 C_EXCHANGE = N_DROPLETS * M_P / TAU_P  # kg s-1: Stokes exchange coefficient of all droplets
 W1 = 2.0 * np.pi  # u_f = U0 sin(W1 x), n(x) = 1 + cos(W1 x)/2 on the periodic [0, 1)
 GARG_KINDS = ("nearest", "linear", "quadratic", "epanechnikov")
-GARG_INTERPOLATIONS = ("cell", "linear")
+GARG_INTERPOLATIONS = INTERPOLATION.names
 GARG_NX = (8, 16, 32)  # Monte Carlo meshes (the expectation is also computed on nx = 64)
 GARG_SEEDS, GARG_N = 128, 50_000  # fast ensemble: 6.4e6 parcels per interpolation
 CLOUD_MU2 = {"nearest": 0.0, "linear": 1 / 12, "quadratic": 1 / 6, "epanechnikov": H_CELLS**2 / 5}
@@ -394,7 +387,7 @@ def garg_exchange(grid: Grid, x, v, interpolation: str, weight) -> np.ndarray:
     u_gas = U0 * np.sin(W1 * X)
     u_at_parcel = np.empty(x.size)
     interpolate(u_gas, x, np.zeros(x.size), u_at_parcel, *grid_arguments(grid),
-                INTERPOLATIONS[interpolation])  # fmt: skip
+                INTERPOLATION.code(interpolation))  # fmt: skip
     return weight * C_EXCHANGE * (u_at_parcel - v)
 
 

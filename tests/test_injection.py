@@ -13,7 +13,6 @@ from scipy import stats
 from scipy.integrate import quad
 
 from spraysolver.spray.injection import (
-    SAMPLING_METHODS,
     SPAWN_INJECTOR,
     ConeInjector,
     FourierProfile,
@@ -33,6 +32,7 @@ from spraysolver.spray.injection import (
     size_distribution,
     spray_stream,
 )
+from spraysolver.spray.models import SAMPLING
 
 RHO_L = 684.0
 DISTRIBUTIONS = {
@@ -94,7 +94,7 @@ def test_truncation_respected(name):
     d = dist.sample(u)
     assert np.all((d >= dist.d_min) & (d <= dist.d_max))
     assert np.all(np.diff(dist.sample(np.linspace(0, 1, 1001))) >= 0)  # monotone inverse CDF
-    for method in SAMPLING_METHODS:
+    for method in SAMPLING.names:
         pts = UnitSampler(method, 1, spray_stream(3, 0, 0), total=5000, centred_first=True)
         d = dist.sample(pts.draw(5000)[:, 0])
         assert np.all((d >= dist.d_min) & (d <= dist.d_max))
@@ -150,7 +150,7 @@ def test_stratified_sobol_lattice_beat_random():
 
 
 # ---------------------------------------------------------------------- samplers
-@pytest.mark.parametrize("method", SAMPLING_METHODS)
+@pytest.mark.parametrize("method", SAMPLING.names)
 def test_samplers_are_chunk_independent_and_reproducible(method):
     def draw(seed, chunks):
         s = UnitSampler(method, 3, spray_stream(seed, 1, 0), total=sum(chunks))
@@ -204,7 +204,7 @@ def test_profiles_invert_exactly():
     assert np.all(fourier.pdf(xi) > 0)
 
 
-@pytest.mark.parametrize("sampling", SAMPLING_METHODS)
+@pytest.mark.parametrize("sampling", SAMPLING.names)
 def test_cloud_mass_region_and_profile(sampling):
     profile = FourierProfile(1.0, cos=(0.6,))
     cloud = InitialCloud(
@@ -295,7 +295,7 @@ def cat(batches, name):
 @given(
     dts=st.lists(st.floats(1e-6, 4e-4), min_size=1, max_size=60),
     n_parcels=st.floats(0.3, 2000.0),
-    sampling=st.sampled_from(SAMPLING_METHODS),
+    sampling=st.sampled_from(SAMPLING.names),
 )
 def test_injected_mass_exact_for_any_dt_sequence(dts, n_parcels, sampling):
     inj = make_injector(n_parcels=n_parcels, sampling=sampling)
@@ -316,7 +316,7 @@ def test_injected_mass_exact_for_any_dt_sequence(dts, n_parcels, sampling):
     assert len(inj.parcels_for_step(1.0, 1e-3)) == 0  # nothing after the end
 
 
-@pytest.mark.parametrize("sampling", SAMPLING_METHODS)
+@pytest.mark.parametrize("sampling", SAMPLING.names)
 def test_parcels_do_not_depend_on_the_step_sequence(sampling):
     a = run(make_injector(sampling=sampling), [1e-4] * 30)
     b = run(make_injector(sampling=sampling), list(np.random.default_rng(0).uniform(0, 3e-4, 40)))
@@ -387,7 +387,7 @@ def test_sampling_error_orders():
     stratified -1.48, sobol -1.57, lattice -2.2 (error 4.8e-8 at N = 16384)."""
     ns = [256, 1024, 4096, 16384]
     slopes = {}
-    for method in SAMPLING_METHODS:
+    for method in SAMPLING.names:
         seeds = 1 if method == "lattice" else 24
         errs = [_d32_rms_error(method, n, seeds) for n in ns]
         slopes[method] = np.polyfit(np.log(ns), np.log(errs), 1)[0]
@@ -408,7 +408,7 @@ def make_volume(sampling="random", dim=2, n_parcels=3000.4, seed=3):
     )  # fmt: skip
 
 
-@pytest.mark.parametrize("sampling", SAMPLING_METHODS)
+@pytest.mark.parametrize("sampling", SAMPLING.names)
 def test_volume_injector_releases_its_profile_at_its_rate(sampling):
     inj = make_volume(sampling)
     dts = np.full(60, 2e-5)

@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from spraysolver.coupling import INTERPOLATIONS, grid_arguments, interpolate
+from spraysolver.coupling.interpolation import grid_arguments, interpolate
+from spraysolver.coupling.models import INTERP_CELL, INTERP_LINEAR
 from spraysolver.gas.boundaries import BoundaryCondition, fill_ghosts
 from spraysolver.grid import Grid
 
-CELL, LINEAR = INTERPOLATIONS["cell"], INTERPOLATIONS["linear"]
+CELL, LINEAR = INTERP_CELL, INTERP_LINEAR
 
 
 def grid_of(dim: int, nx: int, ny: int = 1) -> Grid:

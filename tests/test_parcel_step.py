@@ -7,7 +7,8 @@ import pytest
 from conftest import shipped_case
 
 from spraysolver.coupling.deposition import boundary_codes, deposit
-from spraysolver.coupling.interpolation import INTERPOLATIONS, grid_arguments, interpolate
+from spraysolver.coupling.interpolation import grid_arguments, interpolate
+from spraysolver.coupling.models import INTERPOLATION
 from spraysolver.coupling.parcel_step import parcel_step_kernel
 from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y
 from spraysolver.simulation import Simulation
@@ -50,7 +51,7 @@ def run_fused(sim, state, dt, interpolation="linear", deposition="linear"):
     return S
 
 
-@pytest.mark.parametrize("interpolation", list(INTERPOLATIONS))
+@pytest.mark.parametrize("interpolation", INTERPOLATION.names)
 def test_fused_step_equals_interpolate_advance_deposit(interpolation):
     sim, dt = hot_wave(), 2e-5
     fused = parcels(500)
@@ -58,7 +59,7 @@ def test_fused_step_equals_interpolate_advance_deposit(interpolation):
     S = run_fused(sim, fused, dt, interpolation)
 
     grid_args = grid_arguments(sim.grid)
-    code = INTERPOLATIONS[interpolation]
+    code = INTERPOLATION.code(interpolation)
     gas = {}
     for k, name in enumerate(("rho", "u", "v", "p", "Y")):
         gas[name] = np.empty(500)

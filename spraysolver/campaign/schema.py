@@ -32,7 +32,7 @@ from spraysolver.config import (
     validate_model,
 )
 from spraysolver.output import FIELD_ATTRS, SERIES_ATTRS
-from spraysolver.spray.injection import SAMPLING_METHODS
+from spraysolver.spray.models import SAMPLING
 from spraysolver.spray.scaling import RULES as PARCEL_RULES
 
 CAMPAIGN_FILE = "campaign.toml"
@@ -91,7 +91,7 @@ class _RuleKeys(_WithSet):
     nx_ref: Annotated[int, Field(ge=1, le=2**31 - 1)] | None = Field(
         None, description="cells in x of the reference mesh; default the case's"
     )
-    sampling: Literal[SAMPLING_METHODS] | None = Field(  # type: ignore[valid-type]
+    sampling: Literal[SAMPLING.names] | None = Field(  # type: ignore[valid-type]
         None, description="unit sequence of the sampling; default the case's"
     )
     set: Overrides = Field({}, description="extra case overrides for this rule, dotted keys")

@@ -71,20 +71,19 @@ from collections.abc import Mapping
 import numpy as np
 
 from spraysolver.coupling.interpolation import OUTSIDE_TOLERANCE, cell_coordinate, containing_cell
+from spraysolver.coupling.models import (
+    DEPOSIT_EPANECHNIKOV,
+    DEPOSIT_LINEAR,
+    DEPOSIT_NEAREST,
+    DEPOSIT_QUADRATIC,
+)
+from spraysolver.gas.models import BOUNDARY, SIDE_PERIODIC, SIDES
 from spraysolver.jit import kernel
-
-DEPOSITIONS = {"nearest": 0, "linear": 1, "quadratic": 2, "epanechnikov": 3}
-"""Case-file name of each parcel -> gas deposition kernel and its code in ``deposit_parcel``."""
-
-BOUNDARY_CODES = {"periodic": 0, "wall": 1, "outflow": 2, "inflow": 3}
-"""Boundary kind codes (the order of ``spraysolver.gas.boundaries.BOUNDARY_KINDS``)."""
-
-PERIODIC = 0
-SIDES = ("x_low", "x_high", "y_low", "y_high")
 
 
 def boundary_codes(kinds: Mapping[str, object]) -> np.ndarray:
-    """The ``bc`` array ``(x_low, x_high, y_low, y_high)`` of ``BOUNDARY_CODES`` (int64).
+    """The ``bc`` array ``(x_low, x_high, y_low, y_high)`` of ``gas.models.BOUNDARY`` codes
+    (int64).
 
     ``kinds`` maps a side to a kind name or to an object with a ``kind`` attribute (a
     ``BoundaryCondition``); missing y sides (1D) are set periodic, which 1D never reads.
@@ -92,7 +91,7 @@ def boundary_codes(kinds: Mapping[str, object]) -> np.ndarray:
     codes = np.zeros(4, dtype=np.int64)
     for n, side in enumerate(SIDES):
         kind = kinds.get(side, "periodic")
-        codes[n] = BOUNDARY_CODES[getattr(kind, "kind", kind)]
+        codes[n] = BOUNDARY.code(getattr(kind, "kind", kind))
     return codes
 
 
@@ -115,9 +114,9 @@ def fold_index(k, n, low, high):
     wrapped across a periodic side, mirrored about any other (codes ``low``, ``high``)."""
     while k < 0 or k >= n:
         if k < 0:
-            k = k + n if low == PERIODIC else -1 - k
+            k = k + n if low == SIDE_PERIODIC else -1 - k
         else:
-            k = k - n if high == PERIODIC else 2 * n - 1 - k
+            k = k - n if high == SIDE_PERIODIC else 2 * n - 1 - k
     return k
 
 
@@ -239,13 +238,14 @@ def deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, 
 @kernel(inline="always")
 def deposit_parcel(kind, A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy):
     """Deposit one parcel's ``amount`` (a tuple, one value per component of ``A``) by
-    ``DEPOSITIONS`` code ``kind`` (the same for every parcel of a step: a predicted branch);
-    ``hx``, ``hy`` are read by ``epanechnikov`` only."""
-    if kind == 0:
+    ``coupling.models.DEPOSITION`` code ``kind`` (the same for every parcel of a step: a
+    predicted branch); ``hx``, ``hy`` are read by ``epanechnikov`` only. The one dispatch of
+    the family: ``deposit`` and the parcel step both come here."""
+    if kind == DEPOSIT_NEAREST:
         deposit_nearest(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
-    elif kind == 1:
+    elif kind == DEPOSIT_LINEAR:
         deposit_linear(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
-    elif kind == 2:
+    elif kind == DEPOSIT_QUADRATIC:
         deposit_quadratic(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
     else:
         deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy)
@@ -270,7 +270,7 @@ def deposit(
     hx: float,
     hy: float,
 ) -> None:
-    """``A += sum_p amounts[p] w(px[p], py[p])`` by ``DEPOSITIONS`` code ``kind``.
+    """``A += sum_p amounts[p] w(px[p], py[p])`` by ``DEPOSITION`` code ``kind``.
 
     ``A`` is a ghosted 2D array ``(rows, cols)`` (only interior cells are written); positions
     in m (``py`` ignored in 1D but of the length of ``px``); ``bc`` the four boundary codes
@@ -279,7 +279,9 @@ def deposit(
     result is reproducible bit for bit. Asserts that every parcel is inside the domain.
     """
     tol = OUTSIDE_TOLERANCE
-    assert kind != 3 or (hx > 0.0 and hy > 0.0), "Epanechnikov bandwidth must be positive"
+    assert kind != DEPOSIT_EPANECHNIKOV or (hx > 0.0 and hy > 0.0), (
+        "Epanechnikov bandwidth must be positive"
+    )
     for p in range(px.shape[0]):
         sx = (px[p] - x0) * inv_dx
         assert -tol <= sx <= nx + tol, "parcel outside the domain in x"
@@ -287,19 +289,6 @@ def deposit(
             sy = (py[p] - y0) * inv_dy
             assert -tol <= sy <= ny + tol, "parcel outside the domain in y"
     A = A.reshape((1, A.shape[0], A.shape[1]))  # one component: the per-parcel layout
-    if kind == 0:
-        for p in range(px.shape[0]):
-            deposit_nearest(A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy, nx,
-                            ny, bc)  # fmt: skip
-    elif kind == 1:
-        for p in range(px.shape[0]):
-            deposit_linear(A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy, nx,
-                           ny, bc)  # fmt: skip
-    elif kind == 2:
-        for p in range(px.shape[0]):
-            deposit_quadratic(A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy, nx,
-                              ny, bc)  # fmt: skip
-    else:
-        for p in range(px.shape[0]):
-            deposit_epanechnikov(A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy,
-                                 nx, ny, bc, hx, hy)  # fmt: skip
+    for p in range(px.shape[0]):
+        deposit_parcel(kind, A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy, nx,
+                       ny, bc, hx, hy)  # fmt: skip

@@ -7,7 +7,7 @@ Two operators (Crowe, Sharma & Stock 1977, particle-source-in-cell):
   deposition, motion) and, with two-way coupling, the gas change ``U += S h`` by the
   deposited source rates ``S`` (the gas receives exactly what the parcels lose).
 
-Splittings (``SPLITTINGS``):
+Splittings (``coupling.models.SPLITTING``):
 
 * ``strang``: ``G(h/2) P(h) G(h/2)`` (Strang 1968). ``P`` itself is second order: each parcel
   samples the gas at the step's midpoint, estimated as ``U + S_prev h/2`` with the source
@@ -31,15 +31,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from spraysolver.coupling.deposition import DEPOSITIONS, bandwidth_cells, boundary_codes
-from spraysolver.coupling.interpolation import INTERPOLATIONS, grid_arguments
+from spraysolver.coupling.deposition import bandwidth_cells, boundary_codes
+from spraysolver.coupling.interpolation import grid_arguments
+from spraysolver.coupling.models import DEPOSITION, INTERPOLATION, SPLITTING
 from spraysolver.coupling.parcel_step import parcel_step_kernel
 from spraysolver.gas.solver import Gas
 from spraysolver.gas.thermo import NVAR
 from spraysolver.spray.spray import Spray
-
-SPLITTINGS = ("strang", "lie")
-"""Operator splittings by case-file name (module docstring)."""
 
 
 class Coupler:
@@ -56,10 +54,12 @@ class Coupler:
         splitting: str = "strang",
         two_way: bool = True,
     ) -> None:
-        if interpolation not in INTERPOLATIONS or deposition not in DEPOSITIONS:
-            raise ValueError(f"unknown interpolation {interpolation!r}/deposition {deposition!r}")
-        if splitting not in SPLITTINGS:
-            raise ValueError(f"splitting {splitting!r}: allowed are {', '.join(SPLITTINGS)}")
+        for registry, name in (
+            (INTERPOLATION, interpolation),
+            (DEPOSITION, deposition),
+            (SPLITTING, splitting),
+        ):
+            registry.code(name)  # ValueError naming the allowed values
         grid = gas.grid
         self.gas = gas
         self.splitting = splitting

@@ -1,6 +1,6 @@
 """Gas -> parcel interpolation: the gas value a parcel sees at its position.
 
-Two methods (registry ``INTERPOLATIONS``):
+Two methods (registry ``coupling.models.INTERPOLATION``):
 
 - ``cell`` (nearest): the value of the cell that contains the parcel (first order).
 - ``linear``: bilinear interpolation between the four cell centres around the parcel (linear
@@ -34,11 +34,9 @@ import math
 
 import numpy as np
 
+from spraysolver.coupling.models import INTERP_LINEAR
 from spraysolver.grid import Grid
 from spraysolver.jit import kernel
-
-INTERPOLATIONS = {"cell": 0, "linear": 1}
-"""Case-file name of each gas -> parcel interpolation and its code in ``stencil``."""
 
 OUTSIDE_TOLERANCE = 1e-9
 """How far (in cells) outside the domain a position may be before the array kernels refuse it:
@@ -99,8 +97,8 @@ def linear_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny):
 
 @kernel(inline="always")
 def stencil(method, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny):
-    """The stencil of ``INTERPOLATIONS`` code ``method`` (the same for every parcel)."""
-    if method == 1:
+    """The stencil of ``INTERPOLATION`` code ``method`` (the same for every parcel)."""
+    if method == INTERP_LINEAR:
         return linear_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny)
     return cell_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny)
 
@@ -133,7 +131,7 @@ def interpolate(
     ny: int,
     method: int,
 ) -> None:
-    """``out[p] = field(px[p], py[p])`` by ``INTERPOLATIONS`` code ``method``.
+    """``out[p] = field(px[p], py[p])`` by ``INTERPOLATION`` code ``method``.
 
     ``field`` is one ghosted 2D field ``(rows, cols)`` with filled ghosts; positions in m
     (``py`` is ignored in 1D but must have the length of ``px``). Asserts that every parcel is

@@ -5,12 +5,12 @@ For each live parcel ``p`` (Crowe, Sharma & Stock 1977, the particle-source-in-c
 1. the gas state at the parcel's sampling position (its position ``x_n``, or with
    ``midpoint`` the predicted midpoint ``x_n + u_n dt/2`` of its path, wrapped across
    periodic sides), ``rho, u, v, p, Y`` interpolated from the primitive array
-   ``W`` (ghosts filled) with the chosen ``INTERPOLATIONS`` stencil, and
+   ``W`` (ghosts filled) with the chosen ``INTERPOLATION`` stencil, and
    ``T = p / (rho R(Y))`` with the mixture gas constant of ``spraysolver.gas.thermo``;
 2. ``spray.droplet.droplet_step`` over ``dt`` with that gas state held fixed;
 3. the parcel's exchanges (droplet exchanges times ``count``: evaporated mass, momentum and
    total energy given to the gas) deposited at the sampling position with
-   the chosen ``DEPOSITIONS`` kernel, as volumetric rates ``amount / (V dt)`` into the gas
+   the chosen ``DEPOSITION`` kernel, as volumetric rates ``amount / (V dt)`` into the gas
    source array ``S`` (layout of ``Gas.source``: mass to ``rho`` and to ``rho Y``, momentum
    to ``rho u`` and ``rho v``, energy to ``rho E``);
 4. the position advanced with the mean of the old and new velocities,
@@ -47,8 +47,10 @@ from functools import cache, partial
 
 import numpy as np
 
-from spraysolver.coupling.deposition import DEPOSITIONS, PERIODIC, deposit_parcel
-from spraysolver.coupling.interpolation import INTERPOLATIONS, gather, stencil
+from spraysolver.coupling.deposition import deposit_parcel
+from spraysolver.coupling.interpolation import gather, stencil
+from spraysolver.coupling.models import DEPOSITION, INTERPOLATION
+from spraysolver.gas.models import SIDE_PERIODIC
 from spraysolver.jit import kernel
 from spraysolver.spray.droplet import N_EXCHANGE, droplet_pass
 from spraysolver.spray.parcels import ALIVE, DEAD
@@ -68,7 +70,7 @@ def parcel_step_kernel(interpolation: str, deposition: str, codes: tuple[int, in
     """The parcel step (``parcel_step`` of ``_parcel_step_for``, without its ``method,
     kind`` arguments) for one interpolation, one deposition kernel and the droplet model
     codes (``spray.droplet.resolve_models``)."""
-    method, kind = INTERPOLATIONS[interpolation], DEPOSITIONS[deposition]
+    method, kind = INTERPOLATION.code(interpolation), DEPOSITION.code(deposition)
     return partial(_parcel_step_for(*(int(code) for code in codes)), method, kind)
 
 
@@ -88,7 +90,7 @@ def _parcel_step_for(drag: int, heat: int, evaporation: int):
     ):  # fmt: skip
         """Advance every ``ALIVE`` parcel by ``dt`` (s) and add its exchanges to ``S``.
 
-        ``method``, ``kind``: ``INTERPOLATIONS`` and ``DEPOSITIONS`` codes;
+        ``method``, ``kind``: ``INTERPOLATION`` and ``DEPOSITION`` codes;
         ``W`` (5, rows, cols) gas primitives with ghosts; ``thermo`` the mixture constants
         ``[R_c, cv_c, R_v, cv_v]``; ``S`` (5, rows, cols) source rates (added to, not
         overwritten); ``inv_volume_dt = 1/(V dt)`` (m-3 s-1); grid arguments as
@@ -134,8 +136,8 @@ def sample_gas(
     computed with it and discarded). The loop has no branch that differs between parcels
     (LLVM vectorises it, the stencil reads becoming gathers)."""
     two_d = inv_dy != 0.0
-    x_wrap = bc[0] == PERIODIC
-    y_wrap = two_d and bc[2] == PERIODIC
+    x_wrap = bc[0] == SIDE_PERIODIC
+    y_wrap = two_d and bc[2] == SIDE_PERIODIC
     length_x = nx / inv_dx
     length_y = ny / inv_dy if two_d else 0.0
     R_c, R_v = thermo[0], thermo[2]

@@ -16,9 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spraysolver.gas.models import BOUNDARY, SIDE_OUTFLOW, SIDE_PERIODIC, SIDE_WALL
 from spraysolver.grid import Grid
-
-BOUNDARY_KINDS = ("periodic", "wall", "outflow", "inflow")
 
 
 @dataclass(frozen=True)
@@ -28,15 +27,21 @@ class BoundaryCondition:
     kind: str
     state: tuple[float, float, float, float, float] | None = None
 
+    @property
+    def code(self) -> int:
+        """The side code of ``kind`` (``gas.models.BOUNDARY``)."""
+        return BOUNDARY.code(self.kind)
+
 
 def _fill_low(A: np.ndarray, rows: slice, g: int, n: int, bc: BoundaryCondition, normal: int):
     """Fill ghost columns ``0..g-1`` of ``A[:, rows, :]``; ``A`` is x-major (a view)."""
-    if bc.kind == "periodic":
+    code = bc.code
+    if code == SIDE_PERIODIC:
         A[:, rows, :g] = A[:, rows, n : n + g]
-    elif bc.kind == "wall":
+    elif code == SIDE_WALL:
         A[:, rows, :g] = A[:, rows, 2 * g - 1 : g - 1 : -1]
         A[normal, rows, :g] *= -1.0
-    elif bc.kind == "outflow":
+    elif code == SIDE_OUTFLOW:
         A[:, rows, :g] = A[:, rows, g : g + 1]
     else:
         A[:, rows, :g] = np.asarray(bc.state)[:, None, None]
@@ -45,12 +50,13 @@ def _fill_low(A: np.ndarray, rows: slice, g: int, n: int, bc: BoundaryCondition,
 def _fill_high(A: np.ndarray, rows: slice, g: int, n: int, bc: BoundaryCondition, normal: int):
     """Fill ghost columns ``g+n..`` of ``A[:, rows, :]``."""
     hi = g + n
-    if bc.kind == "periodic":
+    code = bc.code
+    if code == SIDE_PERIODIC:
         A[:, rows, hi:] = A[:, rows, g : 2 * g]
-    elif bc.kind == "wall":
+    elif code == SIDE_WALL:
         A[:, rows, hi:] = A[:, rows, hi - 1 : hi - g - 1 : -1]
         A[normal, rows, hi:] *= -1.0
-    elif bc.kind == "outflow":
+    elif code == SIDE_OUTFLOW:
         A[:, rows, hi:] = A[:, rows, hi - 1 : hi]
     else:
         A[:, rows, hi:] = np.asarray(bc.state)[:, None, None]

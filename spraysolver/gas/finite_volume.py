@@ -23,10 +23,11 @@ from functools import cache
 
 import numpy as np
 
-from spraysolver.gas.reconstruction import LIMITERS, limited_slope
-from spraysolver.gas.riemann import FLUXES, numerical_flux
+from spraysolver.gas.models import FLUX, RECONSTRUCTION, TRANSPORT, TRANSPORT_INVISCID
+from spraysolver.gas.reconstruction import limited_slope
+from spraysolver.gas.riemann import numerical_flux
 from spraysolver.gas.thermo import mixture_gamma, mixture_gamma_h
-from spraysolver.gas.transport import TRANSPORT, diffusive_flux
+from spraysolver.gas.transport import diffusive_flux
 from spraysolver.jit import kernel
 
 
@@ -78,7 +79,7 @@ def _face_row(W, axis, j, i0, n_faces, thermo, out, limiter, flux, transport, la
         gR, hR = mixture_gamma_h(YR, thermo)
         F = numerical_flux(flux, rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR)
         f_mass[f] = F[0]
-        if transport == 0:
+        if transport == TRANSPORT_INVISCID:
             f_un[f] = F[1]
             f_ut[f] = F[2]
             f_energy[f] = F[3]
@@ -98,18 +99,18 @@ def _face_row(W, axis, j, i0, n_faces, thermo, out, limiter, flux, transport, la
 
 @cache
 def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
-    """The compiled Runge-Kutta stage for one reconstruction (``LIMITERS``), flux (``FLUXES``)
-    and gas transport (``transport.TRANSPORT``: the inviscid kernel compiles no diffusive
-    code).
+    """The compiled Runge-Kutta stage for one reconstruction, flux and gas transport
+    (registries ``RECONSTRUCTION``, ``FLUX``, ``TRANSPORT`` of ``gas.models``: the inviscid
+    kernel compiles no diffusive code).
 
     Each pair gets its own kernel, built on first use and cached on disk. The model codes
     are closure constants (plain integers, so the on-disk cache recognises the kernel in a
     new process), the model branches fold away at compile time and nothing is dispatched
     inside the face loop, which is what lets LLVM vectorise it (see ``spraysolver.jit``).
     """
-    limiter = LIMITERS[reconstruction]
-    flux_code = FLUXES[flux]
-    transport_code = TRANSPORT[transport]
+    limiter = RECONSTRUCTION.code(reconstruction)
+    flux_code = FLUX.code(flux)
+    transport_code = TRANSPORT.code(transport)
 
     @kernel
     def advance_stage(
@@ -139,9 +140,7 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
             if jc < 0:
                 continue
             j = gy + jc
-            _face_row(
-                W, 0, j, gx, nx + 1, thermo, xf, limiter, flux_code, transport_code, x_lam
-            )
+            _face_row(W, 0, j, gx, nx + 1, thermo, xf, limiter, flux_code, transport_code, x_lam)
             y_lo, y_hi = bufs[1 + (r - 1) % 2], bufs[1 + r % 2]
             for k in range(5):
                 x_flux, y_low, y_high = xf[k], y_lo[k], y_hi[k]

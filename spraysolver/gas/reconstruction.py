@@ -6,12 +6,13 @@ the limited slope (per cell width) is ``s = phi(a, b)`` and the face values are
 within the range of the neighbouring cell averages, which keeps density, pressure and
 mass fraction bounded. ``first-order`` sets ``s = 0`` (Godunov's scheme).
 
-Registry: a new limiter is one function here, one line in ``LIMITERS`` and one branch in
-``limited_slope``.
+Registry: a new limiter is one function here, one entry in ``gas.models.RECONSTRUCTION``
+and one branch in ``limited_slope``.
 """
 
 from __future__ import annotations
 
+from spraysolver.gas.models import LIMITER_MC, LIMITER_MINMOD, LIMITER_VAN_LEER
 from spraysolver.jit import kernel
 
 
@@ -42,18 +43,14 @@ def monotonized_central(a: float, b: float) -> float:
     return m if c > 0.0 else -m
 
 
-LIMITERS = {"first-order": 0, "minmod": 1, "van-leer": 2, "mc": 3}
-"""Case-file name of each reconstruction and its code in ``limited_slope``."""
-
-
 @kernel(inline="always")
 def limited_slope(kind: int, a: float, b: float) -> float:
-    """Limited slope for the ``LIMITERS`` code ``kind`` (a compile-time constant in the
-    kernels, so the branches fold away)."""
-    if kind == 3:
+    """Limited slope for the ``gas.models.RECONSTRUCTION`` code ``kind`` (a compile-time
+    constant in the kernels, so the branches fold away; ``first-order`` gives 0)."""
+    if kind == LIMITER_MC:
         return monotonized_central(a, b)
-    if kind == 1:
+    if kind == LIMITER_MINMOD:
         return minmod(a, b)
-    if kind == 2:
+    if kind == LIMITER_VAN_LEER:
         return van_leer(a, b)
     return 0.0

@@ -9,14 +9,15 @@ unit face area. Tangential velocity and vapour mass fraction are carried by the 
 The functions are written without data-dependent branches (each ``a if c else b`` is a
 select), so the face loop that calls them vectorises.
 
-Registry: a new solver is one function here, one line in ``FLUXES`` and one branch in
-``numerical_flux``.
+Registry: a new solver is one function here, one entry in ``gas.models.FLUX`` and one
+branch in ``numerical_flux``.
 """
 
 from __future__ import annotations
 
 import math
 
+from spraysolver.gas.models import FLUX_HLLC
 from spraysolver.jit import kernel
 
 
@@ -91,13 +92,10 @@ def hllc_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR):
     )
 
 
-FLUXES = {"hllc": 0, "rusanov": 1}
-"""Case-file name of each numerical flux and its code in ``numerical_flux``."""
-
-
 @kernel(inline="always")
 def numerical_flux(kind, rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR):
-    """The flux with ``FLUXES`` code ``kind`` (a compile-time constant in the kernels)."""
-    if kind == 0:
+    """The flux with ``gas.models.FLUX`` code ``kind`` (a compile-time constant in the
+    kernels)."""
+    if kind == FLUX_HLLC:
         return hllc_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR)
     return rusanov_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR)

@@ -6,8 +6,8 @@ import numpy as np
 
 from spraysolver.gas.boundaries import BoundaryCondition, fill_ghosts
 from spraysolver.gas.finite_volume import max_signal_rate, stage_kernel
+from spraysolver.gas.models import INTEGRATOR
 from spraysolver.gas.thermo import NVAR, Mixture, conservative_to_primitive
-from spraysolver.gas.time_integration import INTEGRATORS
 from spraysolver.gas.transport import max_diffusive_rate
 from spraysolver.grid import Grid
 
@@ -47,7 +47,7 @@ class Gas:
             raise ValueError("laminar transport needs the vapour (fuel) and carrier properties")
         self._fuel = np.zeros(1) if fuel is None else np.asarray(fuel, dtype=float)
         self._carrier = np.zeros(1) if carrier is None else np.asarray(carrier, dtype=float)
-        self.stages = INTEGRATORS[integrator]
+        self.stages = INTEGRATOR[integrator].data
         self.thermo = mixture.params
         self.U = grid.field(NVAR)
         self.W = grid.field(NVAR)

@@ -39,9 +39,6 @@ import numpy as np
 from spraysolver.jit import kernel
 from spraysolver.spray.fuels import film_properties
 
-TRANSPORT = {"inviscid": 0, "laminar": 1}
-"""Case-file name of each gas transport model and its code."""
-
 
 @kernel(inline="always")
 def diffusive_flux(

@@ -132,13 +132,19 @@ from spraysolver.spray.fuels import (
     saturation_slope,
     saturation_temperature,
 )
-
-DRAG = {"none": 0, "stokes": 1, "schiller-naumann": 2}
-"""Case-file name of each drag law and its code."""
-HEAT = {"none": 0, "ranz-marshall": 1}
-"""Case-file name of each heat-transfer model and its code."""
-EVAPORATION = {"none": 0, "d2-law": 1, "spalding": 2, "abramzon-sirignano": 3}
-"""Case-file name of each evaporation model and its code (codes >= 2 use Spalding B_M)."""
+from spraysolver.spray.models import (
+    DRAG,
+    DRAG_NONE,
+    DRAG_SCHILLER_NAUMANN,
+    DRAG_STOKES,
+    EVAP_ABRAMZON_SIRIGNANO,
+    EVAP_D2_LAW,
+    EVAP_SPALDING,
+    EVAPORATION,
+    HEAT,
+    HEAT_NONE,
+    HEAT_RANZ_MARSHALL,
+)
 
 N_EXCHANGE = 5
 """Rows of the exchange array: mass, x momentum, y momentum, energy, convective heat."""
@@ -152,17 +158,16 @@ _PI6 = math.pi / 6.0
 
 
 def resolve_models(drag: str, heat: str, evaporation: str) -> tuple[int, int, int]:
-    """Codes of the named models, or ValueError naming what is allowed."""
-    codes = []
-    for kind, name, table in (
-        ("drag", drag, DRAG),
-        ("heat", heat, HEAT),
-        ("evaporation", evaporation, EVAPORATION),
-    ):
-        if name not in table:
-            raise ValueError(f"unknown {kind} model '{name}'; allowed: {sorted(table)}")
-        codes.append(table[name])
-    return codes[0], codes[1], codes[2]
+    """Codes of the named models (``spray.models``), or ValueError naming what is allowed."""
+    return DRAG.code(drag), HEAT.code(heat), EVAPORATION.code(evaporation)
+
+
+@kernel(inline="always")
+def is_film(evap: int) -> bool:
+    """Whether the ``EVAPORATION`` code ``evap`` is a Spalding film model (the models with
+    the ``film`` flag: they compute the surface state ``Y_s(T)`` and the transfer number
+    ``B_M``)."""
+    return evap == EVAP_SPALDING or evap == EVAP_ABRAMZON_SIRIGNANO
 
 
 @kernel
@@ -174,9 +179,9 @@ def droplet_mass(d: float, T: float, fuel: np.ndarray) -> float:
 @kernel
 def drag_factor(kind: int, Re: float) -> float:
     """f(Re) = C_D Re / 24 for the ``DRAG`` code ``kind`` (0 for ``none``)."""
-    if kind == 1:
+    if kind == DRAG_STOKES:
         return 1.0
-    if kind == 2:
+    if kind == DRAG_SCHILLER_NAUMANN:
         if Re < 1000.0:
             return 1.0 + 0.15 * vecmath.pow(Re, 0.687)
         return Re * (0.44 / 24.0)
@@ -239,9 +244,10 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
     the blowing factor, in ``A``) at fixed film properties, ``Sh`` and ``Nu``: the dominant,
     exponential, dependence, used for the linearised temperature update (0 for models
     without a Spalding evaporation)."""
+    film = is_film(evap)
     Ys = Y_g
     dYs = 0.0
-    if evap >= 2:
+    if film:
         Ys, dYs = surface_mass_fraction(T, p, fuel, carrier)
     T_f = T + (T_g - T) * (1.0 / 3.0)
     Y_f = Ys + (Y_g - Ys) * (1.0 / 3.0)
@@ -250,28 +256,28 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
     sqrt_re = math.sqrt(Re)
     M = 0.0
     dM = 0.0
-    if evap == 1:
+    if evap == EVAP_D2_LAW:
         M = 0.25 * liquid_density(T, fuel) * K_d2
-    elif evap >= 2:
+    elif film:
         Sc = mu / rho_D
         Sh = 2.0 + 0.6 * sqrt_re * vecmath.pow(Sc, 1.0 / 3.0)
         inv_1m_Ys = 1.0 / (1.0 - Ys)
         B_M = (Ys - Y_g) * inv_1m_Ys
         if B_M > 0.0:
             ln1p_B = vecmath.log1p(B_M)
-            if evap == 3:
+            if evap == EVAP_ABRAMZON_SIRIGNANO:
                 Sh = 2.0 + (Sh - 2.0) / film_correction(B_M, ln1p_B)
             M = rho_D * Sh * ln1p_B
             dM = rho_D * Sh * dYs * inv_1m_Ys  # d ln(1 + B_M)/dT = Y_s' / (1 - Y_s)
     A = 0.0
     dA = 0.0
-    if heat == 1:
+    if heat == HEAT_RANZ_MARSHALL:
         Pr = mu * cp_f / k
         Nu0 = 2.0 + 0.6 * sqrt_re * vecmath.pow(Pr, 1.0 / 3.0)
-        if evap >= 2:
+        if film:
             cpv_M = cp_v * M
             Nu = Nu0
-            if evap == 3:
+            if evap == EVAP_ABRAMZON_SIRIGNANO:
                 # N_AS_ITERATIONS sweeps written out: a loop here would make the parcel
                 # loop around it a non-innermost loop, which LLVM does not vectorise
                 Nu = nusselt_sweep(Nu, Nu0, cpv_M, k)
@@ -305,7 +311,7 @@ def droplet_rates(
         T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, evap, K_d2
     )
     lam_u = 0.0
-    if drag != 0:
+    if drag != DRAG_NONE:
         if d > 0.0:
             Re = rho_g * slip * d / mu
             lam_u = drag_factor(drag, Re) * 18.0 * mu / (rho_l * d * d)
@@ -313,7 +319,7 @@ def droplet_rates(
             lam_u = np.inf
     T_eq = T
     lam_T = 0.0
-    if heat != 0:
+    if heat != HEAT_NONE:
         dL = 0.0
         if L > 0.0:
             dL = -fuel[WATSON_N] * L / (fuel[T_CRIT] - T)
@@ -369,7 +375,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     m_n = rho_n * _PI6 * d * d * d
     L_n = latent_heat(T, fuel)
     T_stop = np.inf
-    if heat != 0 and codes[2] >= 2:
+    if heat != HEAT_NONE and is_film(codes[2]):
         T_stop = saturation_temperature(X_MAX * p, fuel) - _KINK_MARGIN
     # zeta = (m/m_n)^(2/3) = (rho_l/rho_n)^(2/3) (d/d_n)^2: d zeta/dt = -S = -w M with
     # w = 4 / (rho_l d_n^2 q^2), q = (rho_n/rho_l)^(1/3) (so S = -d(d^2)/dt / d^2 at t_n)
@@ -386,7 +392,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     rho_h = rho_n
     L_h = L_n
     q_h = 1.0
-    if heat != 0:
+    if heat != HEAT_NONE:
         T_h = T + (T_eq - T) * -vecmath.expm1(-lam_T * h)
         q_h = vecmath.exp((density_exponent(T_h, fuel) - e_n) * (fuel[LN_RHO_B] / 3.0))
         rho_h = rho_n / (q_h * q_h * q_h)  # q_h = (rho_n / rho_h)^(1/3)
@@ -409,7 +415,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     loss = dt * S
     T_new = T
     q_new = 1.0
-    if heat != 0:
+    if heat != HEAT_NONE:
         x = lam_T * dt
         c = -vecmath.expm1(-x)
         T_new = T + (T_eq - T) * c
@@ -430,7 +436,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
     py = m_n * v - m_new * v_new
     L_new = L_n
     q = 0.0
-    if heat != 0:
+    if heat != HEAT_NONE:
         L_new = latent_heat(T_new, fuel)
         q = 0.5 * (m_n + m_new) * liquid_heat_capacity(0.5 * (T + T_new), fuel) * (T_new - T)
         q += m_evap * 0.5 * (L_n + L_new)

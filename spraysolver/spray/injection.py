@@ -1,7 +1,8 @@
 """Injection: droplet size distributions, unit-cube samplers, initial clouds and injectors.
 
-Size distributions (registry :data:`SIZE_DISTRIBUTIONS`). Every distribution is defined by its
-**mass (volume) distribution** ``Q3(d)``, truncated to ``[d_min, d_max]`` and renormalised:
+Size distributions (registry :data:`spraysolver.spray.models.SIZE`). Every distribution is
+defined by its **mass (volume) distribution** ``Q3(d)``, truncated to ``[d_min, d_max]`` and
+renormalised:
 
 - ``monodisperse``: every droplet has diameter ``d``;
 - ``rosin-rammler``: ``1 - Q3(d) = exp(-(d / X)^q)`` with ``X`` the diameter below which
@@ -23,8 +24,8 @@ few largest drops carry most of the mass) and make every mass-weighted moment a 
 dominated by rare large drops. Sampled moments (:func:`sauter_mean` etc.) weight by ``count``.
 With equal masses, ``D32 = N / sum(1/d_i)`` and the mass median is the median of the ``d_i``.
 
-Unit samplers (:data:`SAMPLING_METHODS`) give points in ``[0, 1)^k`` that are mapped by inverse
-CDFs (monotone, so stratification carries over to each variable):
+Unit samplers (:data:`spraysolver.spray.models.SAMPLING`) give points in ``[0, 1)^k`` that are
+mapped by inverse CDFs (monotone, so stratification carries over to each variable):
 
 - ``random``: ``Generator.random``;
 - ``stratified``: Latin hypercube, one uniform per stratum in every dimension: for ``N``
@@ -64,6 +65,7 @@ import numpy as np
 from scipy import special
 from scipy.stats import qmc
 
+from spraysolver.spray.models import SAMPLING, SIZE
 from spraysolver.spray.parcels import ParcelBatch, droplet_mass
 from spraysolver.spray.scaling import round_parcels
 
@@ -73,9 +75,6 @@ SPAWN_INJECTOR = 1
 """Spawn-key group of injector streams."""
 
 _BELOW_ONE = float(np.nextafter(1.0, 0.0))
-
-SAMPLING_METHODS = ("random", "stratified", "sobol", "lattice")
-"""Unit-cube sampling methods (see the module docstring)."""
 
 
 # ====================================================================== random streams
@@ -331,20 +330,11 @@ def _gamma_interval(a: float, x1: float, x2: float) -> float:
     return (boundary + _gamma_interval(a + 1.0, x1, x2)) / a
 
 
-SIZE_DISTRIBUTIONS: dict[str, type[SizeDistribution]] = {
-    "monodisperse": Monodisperse,
-    "rosin-rammler": RosinRammler,
-    "log-normal": LogNormal,
-}
-"""Size-distribution registry: case-file name -> class (keyword arguments = its fields)."""
-
-
 def size_distribution(name: str, **params: float) -> SizeDistribution:
     """Build a registered size distribution, e.g. ``size_distribution("rosin-rammler",
     x_char=50e-6, q=2.5, d_min=5e-6, d_max=200e-6)``."""
-    if name not in SIZE_DISTRIBUTIONS:
-        raise ValueError(f"size distribution {name!r}: allowed are {', '.join(SIZE_DISTRIBUTIONS)}")
-    return SIZE_DISTRIBUTIONS[name](**params)
+    SIZE.code(name)  # ValueError naming the allowed values
+    return SIZE[name].load()(**params)
 
 
 # -- moments of a parcel sample (count-weighted)
@@ -395,8 +385,7 @@ class UnitSampler:
         total: int | None = None,
         centred_first: bool = False,
     ) -> None:
-        if method not in SAMPLING_METHODS:
-            raise ValueError(f"sampling {method!r}: allowed are {', '.join(SAMPLING_METHODS)}")
+        SAMPLING.code(method)  # ValueError naming the allowed values
         self.method, self.dims, self.rng, self.total = method, int(dims), rng, total
         self.centred_first = centred_first
         self.drawn = 0
@@ -851,11 +840,3 @@ class PointInjector(ConeInjector):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(half_angle=0.0, **kwargs)  # type: ignore[arg-type]
-
-
-INJECTORS: dict[str, type[Injector]] = {
-    "point": PointInjector,
-    "cone": ConeInjector,
-    "volume": VolumeInjector,
-}
-"""Injector registry: case-file name -> class."""

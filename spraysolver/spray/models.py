@@ -1,12 +1,16 @@
-"""The droplet-model registries: drag laws, heat transfer, evaporation, parcel walls.
+"""The spray registries: droplet models (drag, heat transfer, evaporation), parcel walls,
+injectors, size distributions, loading profiles, unit-cube samplers and the fuel library.
 
-Codes are the constants the droplet kernels branch on (``spray.droplet``); see
+Codes are the constants the droplet kernels branch on (``spray.droplet``); the other
+families are implemented by Python classes (``impl``) or are plain names. See
 ``spraysolver.registry``. This module imports no kernel.
 """
 
 from __future__ import annotations
 
+from spraysolver.gas.models import SIDE_REFLECT, SIDE_STICK
 from spraysolver.registry import Model, Param, Registry
+from spraysolver.spray.fuel_library import LIBRARY
 
 DRAG_NONE, DRAG_STOKES, DRAG_SCHILLER_NAUMANN = 0, 1, 2
 DRAG = Registry(
@@ -27,7 +31,11 @@ HEAT = Registry(
     "heat",
     (
         Model("none", HEAT_NONE, "no heat transfer"),
-        Model("ranz-marshall", HEAT_RANZ_MARSHALL, "Ranz-Marshall, Nu = 2 + 0.552 Re^1/2 Pr^1/3"),
+        Model(
+            "ranz-marshall",
+            HEAT_RANZ_MARSHALL,
+            "Ranz-Marshall, Nu = 2 + 0.6 Re^1/2 Pr^1/3 (film Pr)",
+        ),
     ),
 )
 
@@ -47,7 +55,7 @@ EVAPORATION = Registry(
         Model(
             "spalding",
             EVAP_SPALDING,
-            "Spalding film model, Sh = 2 + 0.552 Re^1/2 Sc^1/3",
+            "Spalding film model, Sh = 2 + 0.6 Re^1/2 Sc^1/3, ln(1 + B_M), Raoult surface",
             flags=frozenset({"film"}),
         ),
         Model(
@@ -59,7 +67,7 @@ EVAPORATION = Registry(
     ),
 )
 
-WALL_REFLECT, WALL_STICK = 1, 2
+WALL_REFLECT, WALL_STICK = SIDE_REFLECT, SIDE_STICK
 WALL = Registry(
     "parcel wall",
     (
@@ -67,3 +75,113 @@ WALL = Registry(
         Model("stick", WALL_STICK, "parcels stop at a gas wall and stay there"),
     ),
 )
+
+
+INJECTOR_POINT, INJECTOR_CONE, INJECTOR_VOLUME = 0, 1, 2
+INJECTOR = Registry(
+    "injector",
+    (
+        Model(
+            "point",
+            INJECTOR_POINT,
+            "a nozzle: every parcel leaves along direction",
+            impl="spraysolver.spray.injection:PointInjector",
+        ),
+        Model(
+            "cone",
+            INJECTOR_CONE,
+            "a nozzle with directions spread uniformly within half_angle",
+            impl="spraysolver.spray.injection:ConeInjector",
+        ),
+        Model(
+            "volume",
+            INJECTOR_VOLUME,
+            "a distributed source over a region, with loading profiles",
+            impl="spraysolver.spray.injection:VolumeInjector",
+        ),
+    ),
+)
+
+_D_MIN = Param("d_min", "m", None, "smallest diameter", gt=0.0)
+_D_MAX = Param("d_max", "m", None, "largest diameter", gt=0.0)
+SIZE_MONODISPERSE, SIZE_ROSIN_RAMMLER, SIZE_LOG_NORMAL = 0, 1, 2
+SIZE = Registry(
+    "size distribution",
+    (
+        Model(
+            "monodisperse",
+            SIZE_MONODISPERSE,
+            "every droplet has diameter d",
+            params=(Param("d", "m", None, "droplet diameter", gt=0.0),),
+            impl="spraysolver.spray.injection:Monodisperse",
+        ),
+        Model(
+            "rosin-rammler",
+            SIZE_ROSIN_RAMMLER,
+            "mass fraction above d is exp(-(d/X)^q), truncated (Lefebvre & McDonell 2017)",
+            params=(
+                Param("x_char", "m", None, "characteristic diameter X", gt=0.0),
+                Param("q", "1", None, "spread exponent q", gt=0.0),
+                _D_MIN,
+                _D_MAX,
+            ),
+            impl="spraysolver.spray.injection:RosinRammler",
+        ),
+        Model(
+            "log-normal",
+            SIZE_LOG_NORMAL,
+            "ln d of the mass is normal (median ln d_mmd, deviation sigma), truncated",
+            params=(
+                Param("d_mmd", "m", None, "mass median diameter of the untruncated law", gt=0.0),
+                Param("sigma", "1", None, "standard deviation of ln d", gt=0.0),
+                _D_MIN,
+                _D_MAX,
+            ),
+            impl="spraysolver.spray.injection:LogNormal",
+        ),
+    ),
+)
+"""Size distributions of the mass (keyword arguments of ``impl`` = the Params' keys)."""
+
+PROFILE_UNIFORM, PROFILE_FOURIER, PROFILE_TABULATED = 0, 1, 2
+PROFILE = Registry(
+    "loading profile",
+    (
+        Model(
+            "uniform",
+            PROFILE_UNIFORM,
+            "the same loading everywhere",
+            impl="spraysolver.spray.injection:UniformProfile",
+        ),
+        Model(
+            "fourier",
+            PROFILE_FOURIER,
+            "loading 1 + sum a_k cos(2 pi k xi) + b_k sin(2 pi k xi)",
+            impl="spraysolver.spray.injection:FourierProfile",
+        ),
+        Model(
+            "tabulated",
+            PROFILE_TABULATED,
+            "piecewise-linear loading through equally spaced values",
+            impl="spraysolver.spray.injection:TabulatedProfile",
+        ),
+    ),
+)
+
+SAMPLING_RANDOM, SAMPLING_STRATIFIED, SAMPLING_SOBOL, SAMPLING_LATTICE = 0, 1, 2, 3
+SAMPLING = Registry(
+    "sampling",
+    (
+        Model("random", SAMPLING_RANDOM, "independent uniform points (Generator.random)"),
+        Model("stratified", SAMPLING_STRATIFIED, "Latin hypercube, one point per stratum"),
+        Model("sobol", SAMPLING_SOBOL, "Owen-scrambled Sobol' sequence (scipy.stats.qmc)"),
+        Model("lattice", SAMPLING_LATTICE, "centred points and the R_k Kronecker sequence"),
+    ),
+)
+"""Unit-cube samplers (``spray.injection.UnitSampler``)."""
+
+FUEL = Registry(
+    "fuel",
+    tuple(Model(name, code, data["source"]) for code, (name, data) in enumerate(LIBRARY.items())),
+)
+"""The fuel library by case-file name (``spray.fuels.FUELS`` holds the ``Fuel`` objects)."""

@@ -45,8 +45,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
+from spraysolver.gas.models import (
+    BOUNDARY,
+    PARCEL_SIDES,
+    SIDE_PERIODIC,
+    SIDE_REFLECT,
+    SIDE_STICK,
+    SIDES,
+)
 from spraysolver.grid import Grid
 from spraysolver.jit import kernel
+from spraysolver.spray.models import WALL
 
 ALIVE = 0
 """Status of a moving parcel."""
@@ -57,10 +66,6 @@ DEAD = 2
 OUTFLOW = 3
 """Status of a parcel that left through an outflow side (tallied in ``Parcels.outflow``)."""
 
-PERIODIC, REFLECT, STICK, OUT = 0, 1, 2, 3
-BOUNDARY_KINDS = {"periodic": PERIODIC, "reflect": REFLECT, "stick": STICK, "outflow": OUT}
-"""Parcel boundary kinds and their kernel codes."""
-SIDES = ("x_low", "x_high", "y_low", "y_high")
 
 FLOAT_FIELDS = ("x", "y", "u", "v", "d", "T", "count")
 """The float64 arrays of a parcel set, in storage order."""
@@ -297,8 +302,9 @@ class Parcels:
         """Wrap, reflect, stick or remove parcels outside the box after a move.
 
         ``sides`` maps ``x_low, x_high`` (and ``y_low, y_high`` in 2D) to a kind of
-        :data:`BOUNDARY_KINDS`, or is the array of :func:`boundary_codes`. Returns the outflow
-        tally of this call (also accumulated in :attr:`outflow`).
+        :data:`spraysolver.gas.models.PARCEL_SIDES`, or is the array of
+        :func:`boundary_codes`. Returns the outflow tally of this call (also accumulated in
+        :attr:`outflow`).
         """
         codes = sides if isinstance(sides, np.ndarray) else boundary_codes(sides, grid.dim)
         bounds = np.array([grid.x0, grid.x1, grid.y0, grid.y1])
@@ -343,15 +349,15 @@ def boundary_codes(sides: dict[str, str], dim: int) -> np.ndarray:
 
     In 1D the y sides are ignored (and may be absent). Periodic sides must come in pairs.
     """
-    codes = np.full(4, PERIODIC, dtype=np.int64)
+    codes = np.full(4, SIDE_PERIODIC, dtype=np.int64)
     for k, side in enumerate(SIDES[: 2 * dim]):
         kind = sides.get(side)
-        if kind not in BOUNDARY_KINDS:
-            allowed = ", ".join(BOUNDARY_KINDS)
+        if kind not in PARCEL_SIDES:
+            allowed = ", ".join(PARCEL_SIDES)
             raise ValueError(f"parcel boundary {side} = {kind!r}: allowed are {allowed}")
-        codes[k] = BOUNDARY_KINDS[kind]
+        codes[k] = BOUNDARY.code(kind)
     for lo in range(0, 2 * dim, 2):
-        if (codes[lo] == PERIODIC) != (codes[lo + 1] == PERIODIC):
+        if (codes[lo] == SIDE_PERIODIC) != (codes[lo + 1] == SIDE_PERIODIC):
             raise ValueError(f"{SIDES[lo]} and {SIDES[lo + 1]} must both be periodic or neither")
     return codes
 
@@ -359,8 +365,7 @@ def boundary_codes(sides: dict[str, str], dim: int) -> np.ndarray:
 def sides_from_gas(gas_kinds: dict[str, str], wall: str = "reflect") -> dict[str, str]:
     """Parcel sides for gas boundary kinds: ``wall`` -> ``wall`` (reflect or stick),
     ``outflow`` and ``inflow`` -> ``outflow``, ``periodic`` -> ``periodic``."""
-    if wall not in ("reflect", "stick"):
-        raise ValueError(f"wall behaviour {wall!r}: allowed are reflect, stick")
+    WALL.code(wall)  # ValueError naming the allowed values
     table = {"periodic": "periodic", "wall": wall, "outflow": "outflow", "inflow": "outflow"}
     return {side: table[kind] for side, kind in gas_kinds.items()}
 
@@ -372,21 +377,21 @@ def _side(pos, vel, lo, hi, code_lo, code_hi):
     length = hi - lo
     if pos < lo:
         code = code_lo
-    elif pos > hi or (pos == hi and code_hi == PERIODIC):
+    elif pos > hi or (pos == hi and code_hi == SIDE_PERIODIC):
         code = code_hi
     else:
         return pos, vel, False, -1
-    if code == PERIODIC:
+    if code == SIDE_PERIODIC:
         pos = pos - length * math.floor((pos - lo) / length)
         if pos >= hi or pos < lo:  # round-off of the wrap
             pos = lo
         return pos, vel, True, -1
     low = pos < lo
-    if code == REFLECT:
+    if code == SIDE_REFLECT:
         if low:
             return 2.0 * lo - pos, abs(vel), True, -1
         return 2.0 * hi - pos, -abs(vel), True, -1
-    if code == STICK:
+    if code == SIDE_STICK:
         return (lo if low else hi), 0.0, True, STUCK
     return pos, vel, True, OUTFLOW
 
