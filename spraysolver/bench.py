@@ -521,17 +521,18 @@ def parcels_workload(
     (``u, v, d, T, x, y``) and of each deposited source component after one step of each
     from the same state: both must do the same work for the ratio to mean anything."""
     from spraysolver.coupling.deposition import boundary_codes
-    from spraysolver.coupling.interpolation import grid_arguments
     from spraysolver.coupling.parcel_step import parcel_step_kernel
     from spraysolver.spray.droplet import resolve_models
     from spraysolver.spray.fuels import AIR, FUELS
+    from spraysolver.spray.models import droplet_parameters
     from spraysolver.spray.parcels import Parcels
 
     gas, state0, dt = parcel_case(nx, ny, n_parcels)
     kernel = parcel_step_kernel("linear", "linear", resolve_models(*PARCEL_MODELS))
-    grid_args = grid_arguments(gas.grid)
+    grid_args = gas.grid.geometry
     bc = boundary_codes(dict.fromkeys(SIDES, "periodic"))
     fuel, carrier = FUELS["n-heptane"].params, AIR.params
+    droplet = (fuel, carrier, droplet_parameters({}))
     S = np.zeros_like(gas.source)
     scale = 1.0 / (gas.grid.cell_volume * dt)
 
@@ -541,9 +542,8 @@ def parcels_workload(
         np.mod(state["y"], 1.0, out=state["y"])
 
     def step(state):
-        kernel(gas.W, gas.thermo, S, scale, *grid_args, bc, 1.0, 1.0,
-               state["x"], state["y"], state["u"], state["v"], state["d"], state["T"],
-               state["count"], state["status"], dt, fuel, carrier, 0.0,
+        parcels = tuple(state[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
+        kernel(gas.W, gas.thermo, S, scale, grid_args, bc, (1.0, 1.0), parcels, dt, droplet,
                False, 0.0)  # fmt: skip
         wrap(state)
 

@@ -115,7 +115,7 @@ def coupled_workload(
     p = spray.parcels
     A = np.zeros_like(gas.U[0])
     amounts = np.ones(p.n)
-    args = (*coupler._grid, coupler._bc, DEPOSITION.code(sim.case.coupling.deposition), *coupler._h)
+    args = (coupler._grid, coupler._bc, DEPOSITION.code(sim.case.coupling.deposition), coupler._h)
     deposit(A, amounts, p.x, p.y, *args)  # compile / load
     t0 = time.perf_counter()
     for _ in range(5):  # the five source components
@@ -174,10 +174,11 @@ def _standalone_parcels(sim, dt: float, steps: int) -> float:
     for _ in range(steps):
         p = copy.deepcopy(spray.parcels)
         t0 = time.perf_counter()
+        parcels = (p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status)
+        droplet = (spray.fuel_params, spray.carrier_params, spray.model_params)
         kernel(
-            W, sim.gas.thermo, S, 1.0 / (sim.grid.cell_volume * dt), *sim.coupler._grid,
-            sim.coupler._bc, *sim.coupler._h, p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status,
-            dt, spray.fuel_params, spray.carrier_params, spray.d2_rate, True, 0.0,
+            W, sim.gas.thermo, S, 1.0 / (sim.grid.cell_volume * dt), sim.coupler._grid,
+            sim.coupler._bc, sim.coupler._h, parcels, dt, droplet, True, 0.0,
         )  # fmt: skip
         times.append(time.perf_counter() - t0)
     return _median_spread(times)["median"]

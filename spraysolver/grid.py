@@ -9,11 +9,28 @@ In 1D the cell volume is ``dx * 1 m * 1 m`` (totals are per square metre of cros
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 GHOST_CELLS = 2
 """Ghost layers per side: MUSCL reconstruction at a face reads two cells on each side."""
+
+
+class Geometry(NamedTuple):
+    """What the kernels need of a grid, one argument instead of eight (numba takes a named
+    tuple of numbers as plain values): origin ``x0, y0`` (m), inverse cell widths
+    ``inv_dx, inv_dy`` (m-1; ``inv_dy = 0`` means 1D: ``y`` ignored, the single row ``gy =
+    0``), ghost layers ``gx, gy`` and interior cells ``nx, ny``."""
+
+    x0: float
+    y0: float
+    inv_dx: float
+    inv_dy: float
+    gx: int
+    gy: int
+    nx: int
+    ny: int
 
 
 @dataclass(frozen=True)
@@ -82,6 +99,15 @@ class Grid:
     def y_edges(self) -> np.ndarray:
         """Cell-face y coordinates (m), ``ny + 1`` values."""
         return self.y0 + np.arange(self.ny + 1) * self.dy
+
+    @property
+    def geometry(self) -> Geometry:
+        """The kernels' grid bundle (``inv_dy = 0`` in 1D)."""
+        inv_dy = 1.0 / self.dy if self.dim == 2 else 0.0
+        return Geometry(
+            float(self.x0), float(self.y0), 1.0 / self.dx, inv_dy,
+            self.gx, self.gy, self.nx, self.ny,
+        )  # fmt: skip
 
     def field(self, nvar: int | None = None) -> np.ndarray:
         """A zeroed ghosted array: ``(rows, columns)`` or ``(nvar, rows, columns)``."""

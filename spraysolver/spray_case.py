@@ -30,7 +30,7 @@ from spraysolver.spray.injection import (
     injector_stream,
     size_distribution,
 )
-from spraysolver.spray.models import INJECTOR
+from spraysolver.spray.models import DROPLET_PARAMS, INJECTOR
 from spraysolver.spray.parcels import boundary_codes, sides_from_gas
 from spraysolver.spray.scaling import ScalingRule
 from spraysolver.spray.spray import Spray
@@ -109,7 +109,9 @@ def build_spray(case: config.Case, grid: Grid, carrier: Carrier, gas_kinds: dict
         )
     sides = boundary_codes(sides_from_gas(gas_kinds, cfg.walls), dim)
     codes = resolve_models(cfg.drag, cfg.heat, cfg.evaporation)
-    spray = Spray(fuel, carrier, codes, cfg.d2_rate or 0.0, sides, injectors)
+    given = {p.key: getattr(cfg, p.key) for p in DROPLET_PARAMS}
+    params = {key: value for key, value in given.items() if value is not None}
+    spray = Spray(fuel, carrier, codes, params, sides, injectors)
     for k, cloud in enumerate(cfg.cloud):
         x, y = _region(cloud, grid)
         volume = (x[1] - x[0]) * ((y[1] - y[0]) if dim == 2 else 1.0)

@@ -16,7 +16,7 @@ from numba import njit
 from scipy import integrate
 
 from spraysolver.coupling.deposition import bandwidth_cells, boundary_codes, deposit
-from spraysolver.coupling.interpolation import grid_arguments, interpolate
+from spraysolver.coupling.interpolation import interpolate
 from spraysolver.coupling.models import DEPOSITION, INTERPOLATION
 from spraysolver.gas.models import SIDE_INFLOW, SIDE_PERIODIC, SIDE_WALL
 from spraysolver.grid import Grid
@@ -36,7 +36,7 @@ def deposit_on(grid: Grid, amounts, px, py=None, kind="nearest", bc=(0, 0, 0, 0)
     hx, hy = (h, h) if np.isscalar(h) else h
     bc = np.asarray(bc, dtype=np.int64)
     amounts = np.broadcast_to(np.asarray(amounts, dtype=float), px.shape).copy()
-    deposit(A, amounts, px, py, *grid_arguments(grid), bc, DEPOSITION.code(kind), hx, hy)
+    deposit(A, amounts, px, py, grid.geometry, bc, DEPOSITION.code(kind), (hx, hy))
     return A
 
 
@@ -386,7 +386,7 @@ def garg_exchange(grid: Grid, x, v, interpolation: str, weight) -> np.ndarray:
     X, _ = np.meshgrid(grid.x0 + (np.arange(grid.shape[1]) - grid.gx + 0.5) * grid.dx, [0.0])
     u_gas = U0 * np.sin(W1 * X)
     u_at_parcel = np.empty(x.size)
-    interpolate(u_gas, x, np.zeros(x.size), u_at_parcel, *grid_arguments(grid),
+    interpolate(u_gas, x, np.zeros(x.size), u_at_parcel, grid.geometry,
                 INTERPOLATION.code(interpolation))  # fmt: skip
     return weight * C_EXCHANGE * (u_at_parcel - v)
 

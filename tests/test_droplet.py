@@ -13,6 +13,7 @@ from spraysolver.gas.thermo import R_UNIVERSAL
 from spraysolver.spray import fuels as fl
 from spraysolver.spray.droplet import advance_droplets, droplet_mass, resolve_models
 from spraysolver.spray.fuels import AIR, FUELS
+from spraysolver.spray.models import droplet_parameters
 
 CARRIER = AIR.params
 
@@ -31,7 +32,8 @@ def run(fuel, models, d0, T0, u0, g, dt, n_steps, K=0.0, record=False):
     codes = resolve_models(*models)
     history = [(0.0, u0, d0, T0, ex.copy())]
     for k in range(n_steps):
-        advance_droplets(u, v, d, T, count, *g, dt, fuel.params, CARRIER, codes, K, ex)
+        model = droplet_parameters({"d2_rate": K})
+        advance_droplets((u, v, d, T), count, g, dt, fuel.params, CARRIER, codes, model, ex)
         if record:
             history.append(((k + 1) * dt, u[0], d[0], T[0], ex.copy()))
     return history if record else (u[0], d[0], T[0])
@@ -286,7 +288,8 @@ def test_exchanges_conserve_mass_momentum_energy(models):
         e0 = np.array([fl.liquid_enthalpy(b, fp) for b in T]) + 0.5 * (u * u + v * v)
         P0 = (count * m0 * u, count * m0 * v, count * m0 * e0)
         alive = d > 0
-        advance_droplets(u, v, d, T, count, *g, dt, fp, CARRIER, codes, 1e-7, ex)
+        model = droplet_parameters({"d2_rate": 1e-7})
+        advance_droplets((u, v, d, T), count, g, dt, fp, CARRIER, codes, model, ex)
         assert np.all(np.isfinite(ex)) and np.all(np.isfinite(d)) and np.all(d >= 0)
         assert np.all(ex[:, ~alive] == 0.0) and np.all(ex[0] >= 0.0)
         m1 = np.array([droplet_mass(a, b, fp) for a, b in zip(d, T, strict=True)])
@@ -308,9 +311,10 @@ def test_params_tuples_hold_every_slot_and_wrong_arrays_are_refused():
     fuel_t, carrier_t = as_tuples.py_func(fp, CARRIER)
     assert np.array_equal(fuel_t, fp) and np.array_equal(carrier_t, CARRIER)
     g = gas()
-    one = (np.array([x]) for x in (1.0, 0.0, 30e-6, 300.0, 1.0))
+    one = tuple(np.array([x]) for x in (1.0, 0.0, 30e-6, 300.0))
+    model = droplet_parameters({})
     with pytest.raises(ValueError, match="Fuel.params"):
-        advance_droplets(*one, *g, 1e-5, fp[:-1], CARRIER, codes, 0.0, np.zeros((5, 1)))
+        advance_droplets(one, np.ones(1), g, 1e-5, fp[:-1], CARRIER, codes, model, np.zeros((5, 1)))
 
 
 def test_the_droplet_pass_is_vectorised_without_libm_calls():
@@ -326,9 +330,9 @@ def test_the_droplet_pass_is_vectorised_without_libm_calls():
 
     fresh = numba.njit(error_model="numpy")(droplet_pass.py_func)
     n = 16
-    state = [np.full(n, x) for x in (5.0, 0.0, 30e-6, 300.0, 1.0)]
-    fresh(*state, *gas(n=n), 1e-5, FUELS["n-heptane"].params, CARRIER,
-          *resolve_models("schiller-naumann", "ranz-marshall", "spalding"), 0.0,
+    state = tuple(np.full(n, x) for x in (5.0, 0.0, 30e-6, 300.0))
+    fresh(state, np.ones(n), tuple(gas(n=n)), 1e-5, FUELS["n-heptane"].params, CARRIER,
+          droplet_parameters({}), *resolve_models("schiller-naumann", "ranz-marshall", "spalding"),
           np.zeros((5, n)))  # fmt: skip
     asm = fresh.inspect_asm(fresh.signatures[0])
     assert re.search(r"\bv?divpd\s", asm)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from spraysolver.coupling.interpolation import grid_arguments, interpolate
+from spraysolver.coupling.interpolation import interpolate
 from spraysolver.coupling.models import INTERP_CELL, INTERP_LINEAR
 from spraysolver.gas.boundaries import BoundaryCondition, fill_ghosts
 from spraysolver.grid import Grid
@@ -40,7 +40,7 @@ def positions(grid: Grid, n: int, rng: np.random.Generator) -> tuple[np.ndarray,
 
 def run(field: np.ndarray, grid: Grid, px, py, method: int) -> np.ndarray:
     out = np.empty_like(px)
-    interpolate(field, px, py, out, *grid_arguments(grid), method)
+    interpolate(field, px, py, out, grid.geometry, method)
     return out
 
 

@@ -25,14 +25,13 @@ N_PARCELS = 2000
 
 @pytest.fixture(scope="module")
 def case():
-    from spraysolver.coupling.interpolation import grid_arguments
     from spraysolver.spray.fuels import AIR, FUELS
 
     module, why = bench.parcel_numpy_baseline()
     if module is None:
         pytest.skip(why)
     gas, state, dt = bench.parcel_case(16, 16, N_PARCELS)
-    return module, gas, state, dt, grid_arguments(gas.grid), FUELS["n-heptane"], AIR
+    return module, gas, state, dt, gas.grid.geometry, FUELS["n-heptane"], AIR
 
 
 def numba_step(gas, state, dt, grid_args, fuel, carrier, codes):
@@ -44,9 +43,12 @@ def numba_step(gas, state, dt, grid_args, fuel, carrier, codes):
     scale = 1.0 / (gas.grid.cell_volume * dt)
     bc = boundary_codes(dict.fromkeys(bench.SIDES, "periodic"))
     kernel = parcel_step_kernel("linear", "linear", codes)
-    kernel(gas.W, gas.thermo, S, scale, *grid_args, bc, 1.0, 1.0,
-           s["x"], s["y"], s["u"], s["v"], s["d"], s["T"], s["count"], s["status"],
-           dt, fuel.params, carrier.params, 0.0, False, 0.0)  # fmt: skip
+    from spraysolver.spray.models import droplet_parameters
+
+    parcels = tuple(s[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
+    droplet = (fuel.params, carrier.params, droplet_parameters({}))
+    kernel(gas.W, gas.thermo, S, scale, grid_args, bc, (1.0, 1.0), parcels, dt, droplet, False,
+           0.0)  # fmt: skip
     return s, S
 
 

@@ -7,13 +7,14 @@ import pytest
 from conftest import shipped_case
 
 from spraysolver.coupling.deposition import boundary_codes, deposit
-from spraysolver.coupling.interpolation import grid_arguments, interpolate
+from spraysolver.coupling.interpolation import interpolate
 from spraysolver.coupling.models import INTERPOLATION
 from spraysolver.coupling.parcel_step import parcel_step_kernel
 from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y
 from spraysolver.simulation import Simulation
 from spraysolver.spray.droplet import advance_droplets, resolve_models
 from spraysolver.spray.fuels import AIR, FUELS, liquid_density, liquid_enthalpy
+from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import ALIVE, DEAD
 
 FUEL = FUELS["n-heptane"]
@@ -39,15 +40,15 @@ def parcels(n: int, seed: int = 5) -> dict[str, np.ndarray]:
 
 
 def run_fused(sim, state, dt, interpolation="linear", deposition="linear"):
-    grid_args = grid_arguments(sim.grid)
+    grid_args = sim.grid.geometry
     S = np.zeros_like(sim.gas.source)
     bc = boundary_codes({s: "periodic" for s in ("x_low", "x_high", "y_low", "y_high")})
     inv_volume_dt = 1.0 / (sim.grid.cell_volume * dt)
     kernel = parcel_step_kernel(interpolation, deposition, CODES)
-    kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, *grid_args, bc, 1.5, 1.5,
-           state["x"], state["y"], state["u"], state["v"], state["d"], state["T"],
-           state["count"], state["status"], dt, FUEL.params, AIR.params, 0.0,
-           False, 0.0)  # fmt: skip
+    parcels = tuple(state[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
+    droplet = (FUEL.params, AIR.params, droplet_parameters({}))
+    kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, grid_args, bc, (1.5, 1.5), parcels, dt,
+           droplet, False, 0.0)  # fmt: skip
     return S
 
 
@@ -58,24 +59,26 @@ def test_fused_step_equals_interpolate_advance_deposit(interpolation):
     parts = {k: v.copy() for k, v in fused.items()}
     S = run_fused(sim, fused, dt, interpolation)
 
-    grid_args = grid_arguments(sim.grid)
+    grid_args = sim.grid.geometry
     code = INTERPOLATION.code(interpolation)
     gas = {}
     for k, name in enumerate(("rho", "u", "v", "p", "Y")):
         gas[name] = np.empty(500)
-        interpolate(sim.gas.W[k], parts["x"], parts["y"], gas[name], *grid_args, code)
+        interpolate(sim.gas.W[k], parts["x"], parts["y"], gas[name], grid_args, code)
     R = (1 - gas["Y"]) * sim.gas.thermo[0] + gas["Y"] * sim.gas.thermo[2]
     T_g = gas["p"] / (gas["rho"] * R)
     exchange = np.empty((5, 500))
     u0, v0, x0, y0 = parts["u"].copy(), parts["v"].copy(), parts["x"].copy(), parts["y"].copy()
-    advance_droplets(parts["u"], parts["v"], parts["d"], parts["T"], parts["count"],
-                     gas["rho"], gas["u"], gas["v"], T_g, gas["p"], gas["Y"], dt,
-                     FUEL.params, AIR.params, CODES, 0.0, exchange)  # fmt: skip
+    state = (parts["u"], parts["v"], parts["d"], parts["T"])
+    seen = (gas["rho"], gas["u"], gas["v"], T_g, gas["p"], gas["Y"])
+    model = droplet_parameters({})
+    advance_droplets(state, parts["count"], seen, dt, FUEL.params, AIR.params, CODES, model,
+                     exchange)  # fmt: skip
     expected = np.zeros_like(S)
     bc = boundary_codes({s: "periodic" for s in ("x_low", "x_high", "y_low", "y_high")})
     scale = 1.0 / (sim.grid.cell_volume * dt)
     for k, row in ((RHO, 0), (MOM_X, 1), (MOM_Y, 2), (ENERGY, 3), (RHO_Y, 0)):
-        deposit(expected[k], exchange[row] * scale, x0, y0, *grid_args, bc, 1, 1.5, 1.5)
+        deposit(expected[k], exchange[row] * scale, x0, y0, grid_args, bc, 1, (1.5, 1.5))
     # the same operations in the same order: identical to the last bit
     np.testing.assert_array_equal(S, expected)
     for name in ("u", "v", "d", "T"):

@@ -46,6 +46,7 @@ from spraysolver.spray import fuels as fl
 from spraysolver.spray.droplet import advance_droplets, resolve_models
 from spraysolver.spray.fuels import AIR, FUELS
 from spraysolver.spray.injection import InitialCloud, RosinRammler, cloud_stream
+from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import Parcels
 
 # ---------------------------------------------------------------------- the case
@@ -179,8 +180,8 @@ class Stepper:
     def step(self, dt: float) -> np.ndarray:
         p = self.p
         advance_droplets(
-            p.u, p.v, p.d, p.T, p.count, *self.gas, dt, FUEL.params, AIR.params, CODES, K_D2,
-            self.exchange,
+            (p.u, p.v, p.d, p.T), p.count, self.gas, dt, FUEL.params, AIR.params, CODES,
+            droplet_parameters({"d2_rate": K_D2}), self.exchange,
         )  # fmt: skip
         return self.exchange
 

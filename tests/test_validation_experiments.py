@@ -29,6 +29,7 @@ import pytest
 from spraysolver.gas.thermo import R_UNIVERSAL
 from spraysolver.spray.droplet import advance_droplets, resolve_models
 from spraysolver.spray.fuels import AIR, FUELS, Carrier
+from spraysolver.spray.models import droplet_parameters
 
 DATA = Path(__file__).parent / "data"
 WINDOW = (0.25, 0.75)
@@ -68,7 +69,8 @@ def evolve(fuel, carrier, d0, T0, T_g, p, dt):
     times, sizes = [0.0], [1.0]
     while d[0] > 0.0:
         advance_droplets(
-            u, v, d, T, np.ones(1), *gas, dt, fuel.params, carrier.params, MODELS, 0.0, exchange
+            (u, v, d, T), np.ones(1), gas, dt, fuel.params, carrier.params, MODELS,
+            droplet_parameters({}), exchange,
         )
         times.append(times[-1] + dt)
         sizes.append((d[0] / d0) ** 2)

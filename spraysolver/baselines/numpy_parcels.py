@@ -371,7 +371,7 @@ def parcel_step(W, thermo, S, inv_volume_dt, grid_args, x, y, u, v, d, T, count,
     Arguments as ``parcel_step_kernel`` (2D periodic, linear interpolation and deposition,
     Schiller-Naumann + Ranz-Marshall + Spalding): ``W`` (5, rows, cols) ghosted primitives,
     ``thermo = [R_c, cv_c, R_v, cv_v]``, ``S`` (5, rows, cols) source rates (added to),
-    ``inv_volume_dt = 1/(V dt)``, ``grid_args`` as ``coupling.interpolation.grid_arguments``.
+    ``inv_volume_dt = 1/(V dt)``, ``grid_args`` the grid bundle ``Grid.geometry``.
     Parcel arrays are updated in place. Gather, droplet step and scatter run on blocks of
     ``chunk`` parcels (see ``CHUNK``), the stencil and the move on all parcels at once.
     """
@@ -446,13 +446,12 @@ def _main() -> None:
     parser.add_argument("--steps", type=int, default=2)
     args = parser.parse_args()
     from spraysolver.bench import parcel_case
-    from spraysolver.coupling.interpolation import grid_arguments
     from spraysolver.spray.fuels import AIR, FUELS
 
     gas, state, dt = parcel_case(args.nx, args.ny, args.n_parcels)
     S = np.zeros_like(gas.source)
     scale = 1.0 / (gas.grid.cell_volume * dt)
-    grid_args = grid_arguments(gas.grid)
+    grid_args = gas.grid.geometry
     fuel, carrier = FUELS["n-heptane"].params, AIR.params
     start = time.perf_counter()
     for _ in range(args.steps):

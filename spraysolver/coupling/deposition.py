@@ -39,7 +39,7 @@ statistical variance is ``f int K^2 / (n dx^d)`` with ``int K^2`` = 1, 2/3, 11/2
   ``S^(2 pi m) = 0``).
 
 The Epanechnikov half-width ``h`` (the bandwidth, support ``|x - x_p| <= h``) is given to the
-kernels in cells per axis (``hx``, ``hy``); ``bandwidth_cells`` converts a width in metres,
+kernels in cells per axis (``h = (hx, hy)``); ``bandwidth_cells`` converts a width in metres,
 which stays fixed under mesh refinement (its bias then no longer shrinks with ``dx``), or one in
 cells, which refines with the mesh.
 
@@ -70,7 +70,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from spraysolver.coupling.interpolation import OUTSIDE_TOLERANCE, cell_coordinate, containing_cell
+from spraysolver.coupling.interpolation import assert_inside, cell_coordinate, containing_cell
 from spraysolver.coupling.models import (
     DEPOSIT_EPANECHNIKOV,
     DEPOSIT_LINEAR,
@@ -78,6 +78,7 @@ from spraysolver.coupling.models import (
     DEPOSIT_QUADRATIC,
 )
 from spraysolver.gas.models import BOUNDARY, SIDE_PERIODIC, SIDES
+from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
 
 
@@ -161,25 +162,27 @@ def _add(A, row, col, amount, w):
 
 
 @kernel(inline="always")
-def deposit_nearest(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc):
+def deposit_nearest(A, amount, px, py, g, bc):
     """Nearest-node deposition (the kernel of Schmidt & Bedford 2018): ``A[:, cell] += amount``."""
-    i = containing_cell(cell_coordinate(px, x0, inv_dx, nx), nx)
+    i = containing_cell(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx)
     j = 0
-    if inv_dy != 0.0:
-        j = containing_cell(cell_coordinate(py, y0, inv_dy, ny), ny)
-    _add(A, gy + j, gx + i, amount, 1.0)
+    if g.inv_dy != 0.0:
+        j = containing_cell(cell_coordinate(py, g.y0, g.inv_dy, g.ny), g.ny)
+    _add(A, g.gy + j, g.gx + i, amount, 1.0)
 
 
 @kernel(inline="always")
-def deposit_linear(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc):
+def deposit_linear(A, amount, px, py, g, bc):
     """Cloud-in-cell deposition (Hockney & Eastwood 1988): weights ``1 - t, t`` to the two
     nearest centres, ``t = (x - x_i)/dx``, tensor product in 2D."""
-    i0, i1, u0, u1 = _linear_weights(cell_coordinate(px, x0, inv_dx, nx), nx, bc[0], bc[1])
-    if inv_dy == 0.0:
+    gx, gy = g.gx, g.gy
+    i0, i1, u0, u1 = _linear_weights(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx, bc[0], bc[1])
+    if g.inv_dy == 0.0:
         _add(A, gy, gx + i0, amount, u0)
         _add(A, gy, gx + i1, amount, u1)
         return
-    j0, j1, v0, v1 = _linear_weights(cell_coordinate(py, y0, inv_dy, ny), ny, bc[2], bc[3])
+    sy = cell_coordinate(py, g.y0, g.inv_dy, g.ny)
+    j0, j1, v0, v1 = _linear_weights(sy, g.ny, bc[2], bc[3])
     _add(A, gy + j0, gx + i0, amount, v0 * u0)
     _add(A, gy + j0, gx + i1, amount, v0 * u1)
     _add(A, gy + j1, gx + i0, amount, v1 * u0)
@@ -187,14 +190,15 @@ def deposit_linear(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc
 
 
 @kernel(inline="always")
-def deposit_quadratic(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc):
+def deposit_quadratic(A, amount, px, py, g, bc):
     """Triangular-shaped-cloud deposition (Hockney & Eastwood 1988): three cells per axis."""
-    ci, wi = _quadratic_weights(cell_coordinate(px, x0, inv_dx, nx), nx, bc[0], bc[1])
-    if inv_dy == 0.0:
+    gx, gy = g.gx, g.gy
+    ci, wi = _quadratic_weights(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx, bc[0], bc[1])
+    if g.inv_dy == 0.0:
         for b in range(3):
             _add(A, gy, gx + ci[b], amount, wi[b])
         return
-    cj, wj = _quadratic_weights(cell_coordinate(py, y0, inv_dy, ny), ny, bc[2], bc[3])
+    cj, wj = _quadratic_weights(cell_coordinate(py, g.y0, g.inv_dy, g.ny), g.ny, bc[2], bc[3])
     for a in range(3):
         row = gy + cj[a]
         for b in range(3):
@@ -216,14 +220,16 @@ def _epanechnikov_row(A, row, amount, weight, s, h, n, g, low, high):
 
 
 @kernel(inline="always")
-def deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy):
-    """Compact Epanechnikov cloud of half-widths ``hx``, ``hy`` (cells): cell weights are
+def deposit_epanechnikov(A, amount, px, py, g, bc, h):
+    """Compact Epanechnikov cloud of half-widths ``h = (hx, hy)`` (cells): cell weights are
     differences of ``epanechnikov_cdf``, tensor product in 2D."""
-    sx = cell_coordinate(px, x0, inv_dx, nx)
-    if inv_dy == 0.0:
+    hx, hy = h
+    gx, gy, nx, ny = g.gx, g.gy, g.nx, g.ny
+    sx = cell_coordinate(px, g.x0, g.inv_dx, nx)
+    if g.inv_dy == 0.0:
         _epanechnikov_row(A, gy, amount, 1.0, sx, hx, nx, gx, bc[0], bc[1])
         return
-    sy = cell_coordinate(py, y0, inv_dy, ny)
+    sy = cell_coordinate(py, g.y0, g.inv_dy, ny)
     m = int(math.floor(sy - hy))
     m_end = int(math.floor(sy + hy))
     G_low = epanechnikov_cdf(m - sy, hy)
@@ -236,19 +242,20 @@ def deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, 
 
 
 @kernel(inline="always")
-def deposit_parcel(kind, A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy):
+def deposit_parcel(kind, A, amount, px, py, g, bc, h):
     """Deposit one parcel's ``amount`` (a tuple, one value per component of ``A``) by
     ``coupling.models.DEPOSITION`` code ``kind`` (the same for every parcel of a step: a
-    predicted branch); ``hx``, ``hy`` are read by ``epanechnikov`` only. The one dispatch of
-    the family: ``deposit`` and the parcel step both come here."""
+    predicted branch); ``g`` the grid bundle, ``bc`` the side codes, ``h = (hx, hy)`` read by
+    ``epanechnikov`` only. The one dispatch of the family: ``deposit`` and the parcel step
+    both come here."""
     if kind == DEPOSIT_NEAREST:
-        deposit_nearest(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
+        deposit_nearest(A, amount, px, py, g, bc)
     elif kind == DEPOSIT_LINEAR:
-        deposit_linear(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
+        deposit_linear(A, amount, px, py, g, bc)
     elif kind == DEPOSIT_QUADRATIC:
-        deposit_quadratic(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
+        deposit_quadratic(A, amount, px, py, g, bc)
     else:
-        deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy)
+        deposit_epanechnikov(A, amount, px, py, g, bc, h)
 
 
 @kernel
@@ -257,38 +264,23 @@ def deposit(
     amounts: np.ndarray,
     px: np.ndarray,
     py: np.ndarray,
-    x0: float,
-    y0: float,
-    inv_dx: float,
-    inv_dy: float,
-    gx: int,
-    gy: int,
-    nx: int,
-    ny: int,
+    g: Geometry,
     bc: np.ndarray,
     kind: int,
-    hx: float,
-    hy: float,
+    h: tuple[float, float],
 ) -> None:
     """``A += sum_p amounts[p] w(px[p], py[p])`` by ``DEPOSITION`` code ``kind``.
 
     ``A`` is a ghosted 2D array ``(rows, cols)`` (only interior cells are written); positions
-    in m (``py`` ignored in 1D but of the length of ``px``); ``bc`` the four boundary codes
-    ``(x_low, x_high, y_low, y_high)`` (``boundary_codes``); ``hx``, ``hy`` the Epanechnikov
-    half-widths in cells (ignored by the other kernels). Serial over parcels, in order, so the
-    result is reproducible bit for bit. Asserts that every parcel is inside the domain.
+    in m (``py`` ignored in 1D but of the length of ``px``); ``g`` the grid bundle; ``bc`` the
+    four boundary codes ``(x_low, x_high, y_low, y_high)`` (``boundary_codes``); ``h = (hx,
+    hy)`` the Epanechnikov half-widths in cells (ignored by the other kernels). Serial over
+    parcels, in order, so the result is reproducible bit for bit. Asserts that every parcel is
+    inside the domain.
     """
-    tol = OUTSIDE_TOLERANCE
-    assert kind != DEPOSIT_EPANECHNIKOV or (hx > 0.0 and hy > 0.0), (
-        "Epanechnikov bandwidth must be positive"
-    )
-    for p in range(px.shape[0]):
-        sx = (px[p] - x0) * inv_dx
-        assert -tol <= sx <= nx + tol, "parcel outside the domain in x"
-        if inv_dy != 0.0:
-            sy = (py[p] - y0) * inv_dy
-            assert -tol <= sy <= ny + tol, "parcel outside the domain in y"
+    positive = h[0] > 0.0 and h[1] > 0.0
+    assert kind != DEPOSIT_EPANECHNIKOV or positive, "Epanechnikov bandwidth must be positive"
+    assert_inside(px, py, g)
     A = A.reshape((1, A.shape[0], A.shape[1]))  # one component: the per-parcel layout
     for p in range(px.shape[0]):
-        deposit_parcel(kind, A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy, nx,
-                       ny, bc, hx, hy)  # fmt: skip
+        deposit_parcel(kind, A, (amounts[p],), px[p], py[p], g, bc, h)

@@ -23,9 +23,10 @@ the domain's high edge belongs to the last cell. ``s`` is clamped to ``[0, n]`` 
 round-off excursion stays memory-safe; a parcel further outside the domain is a caller error
 (``interpolate`` asserts it, the per-parcel functions assume it).
 
-Grid arguments are ``x0, y0`` (m, domain origin), ``inv_dx, inv_dy`` (m-1, with
-``inv_dy = 0`` meaning 1D: ``y`` is ignored and the single row ``gy = 0`` is read), ``gx, gy``
-(ghost layers) and ``nx, ny`` (interior cells); ``grid_arguments`` builds them from a ``Grid``.
+The grid is one argument ``g``, the ``Geometry`` bundle of ``spraysolver.grid`` (``Grid.geometry``):
+``x0, y0`` (m, domain origin), ``inv_dx, inv_dy`` (m-1, with ``inv_dy = 0`` meaning 1D: ``y``
+is ignored and the single row ``gy = 0`` is read), ``gx, gy`` (ghost layers) and ``nx, ny``
+(interior cells).
 """
 
 from __future__ import annotations
@@ -35,18 +36,12 @@ import math
 import numpy as np
 
 from spraysolver.coupling.models import INTERP_LINEAR
-from spraysolver.grid import Grid
+from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
 
 OUTSIDE_TOLERANCE = 1e-9
 """How far (in cells) outside the domain a position may be before the array kernels refuse it:
 round-off of ``(x - x0) * inv_dx`` at the domain edge is accepted and clamped."""
-
-
-def grid_arguments(grid: Grid) -> tuple[float, float, float, float, int, int, int, int]:
-    """The coupling kernels' grid arguments ``(x0, y0, inv_dx, inv_dy, gx, gy, nx, ny)``."""
-    inv_dy = 1.0 / grid.dy if grid.dim == 2 else 0.0
-    return (grid.x0, grid.y0, 1.0 / grid.dx, inv_dy, grid.gx, grid.gy, grid.nx, grid.ny)
 
 
 @kernel(inline="always")
@@ -63,12 +58,12 @@ def containing_cell(s, n):
 
 
 @kernel(inline="always")
-def cell_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny):
+def cell_stencil(px, py, g):
     """``cell`` stencil ``(j0, j1, i0, i1, wy, wx)``: the containing cell, zero weights."""
-    i = gx + containing_cell(cell_coordinate(px, x0, inv_dx, nx), nx)
-    j = gy
-    if inv_dy != 0.0:
-        j = gy + containing_cell(cell_coordinate(py, y0, inv_dy, ny), ny)
+    i = g.gx + containing_cell(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx)
+    j = g.gy
+    if g.inv_dy != 0.0:
+        j = g.gy + containing_cell(cell_coordinate(py, g.y0, g.inv_dy, g.ny), g.ny)
     return j, j, i, i, 0.0, 0.0
 
 
@@ -81,26 +76,38 @@ def _linear_axis(s):
 
 
 @kernel(inline="always")
-def linear_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny):
+def linear_stencil(px, py, g):
     """``linear`` stencil ``(j0, j1, i0, i1, wy, wx)``: the centres ``x_{i0} <= x < x_{i1}``
     with ``wx = (x - x_{i0})/dx`` (likewise in y; in 1D ``j0 = j1 = gy``, ``wy = 0``).
 
     Indices are array indices (ghosts included); near a boundary one of them is a ghost."""
-    k, wx = _linear_axis(cell_coordinate(px, x0, inv_dx, nx))
-    i0 = gx + k
-    if inv_dy == 0.0:
-        return gy, gy, i0, i0 + 1, 0.0, wx
-    m, wy = _linear_axis(cell_coordinate(py, y0, inv_dy, ny))
-    j0 = gy + m
+    k, wx = _linear_axis(cell_coordinate(px, g.x0, g.inv_dx, g.nx))
+    i0 = g.gx + k
+    if g.inv_dy == 0.0:
+        return g.gy, g.gy, i0, i0 + 1, 0.0, wx
+    m, wy = _linear_axis(cell_coordinate(py, g.y0, g.inv_dy, g.ny))
+    j0 = g.gy + m
     return j0, j0 + 1, i0, i0 + 1, wy, wx
 
 
 @kernel(inline="always")
-def stencil(method, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny):
+def stencil(method, px, py, g):
     """The stencil of ``INTERPOLATION`` code ``method`` (the same for every parcel)."""
     if method == INTERP_LINEAR:
-        return linear_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny)
-    return cell_stencil(px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny)
+        return linear_stencil(px, py, g)
+    return cell_stencil(px, py, g)
+
+
+@kernel(inline="always")
+def assert_inside(px, py, g):
+    """Assert that every position is inside the domain (to ``OUTSIDE_TOLERANCE`` cells)."""
+    tol = OUTSIDE_TOLERANCE
+    for p in range(px.shape[0]):
+        sx = (px[p] - g.x0) * g.inv_dx
+        assert -tol <= sx <= g.nx + tol, "parcel outside the domain in x"
+        if g.inv_dy != 0.0:
+            sy = (py[p] - g.y0) * g.inv_dy
+            assert -tol <= sy <= g.ny + tol, "parcel outside the domain in y"
 
 
 @kernel(inline="always")
@@ -117,33 +124,15 @@ def gather(A, j0, j1, i0, i1, wy, wx):
 
 @kernel
 def interpolate(
-    field: np.ndarray,
-    px: np.ndarray,
-    py: np.ndarray,
-    out: np.ndarray,
-    x0: float,
-    y0: float,
-    inv_dx: float,
-    inv_dy: float,
-    gx: int,
-    gy: int,
-    nx: int,
-    ny: int,
-    method: int,
+    field: np.ndarray, px: np.ndarray, py: np.ndarray, out: np.ndarray, g: Geometry, method: int
 ) -> None:
     """``out[p] = field(px[p], py[p])`` by ``INTERPOLATION`` code ``method``.
 
     ``field`` is one ghosted 2D field ``(rows, cols)`` with filled ghosts; positions in m
-    (``py`` is ignored in 1D but must have the length of ``px``). Asserts that every parcel is
-    inside the domain (to ``OUTSIDE_TOLERANCE`` cells).
+    (``py`` is ignored in 1D but must have the length of ``px``); ``g`` the grid bundle.
+    Asserts that every parcel is inside the domain (to ``OUTSIDE_TOLERANCE`` cells).
     """
-    tol = OUTSIDE_TOLERANCE
+    assert_inside(px, py, g)
     for p in range(px.shape[0]):
-        sx = (px[p] - x0) * inv_dx
-        assert -tol <= sx <= nx + tol, "parcel outside the domain in x"
-        if inv_dy != 0.0:
-            sy = (py[p] - y0) * inv_dy
-            assert -tol <= sy <= ny + tol, "parcel outside the domain in y"
-        j0, j1, i0, i1, wy, wx = stencil(method, px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy,
-                                         nx, ny)  # fmt: skip
+        j0, j1, i0, i1, wy, wx = stencil(method, px[p], py[p], g)
         out[p] = gather(field, j0, j1, i0, i1, wy, wx)

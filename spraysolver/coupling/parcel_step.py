@@ -83,19 +83,19 @@ def _parcel_step_for(drag: int, heat: int, evaporation: int):
 
     @kernel
     def parcel_step(
-        method, kind, W, thermo, S, inv_volume_dt,
-        x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy,
-        x, y, u, v, d, T, count, status,
-        dt, fuel, carrier, d2_rate, midpoint, lifetime_floor,
-    ):  # fmt: skip
+        method, kind, W, thermo, S, inv_volume_dt, g, bc, h, parcels, dt, droplet, midpoint,
+        lifetime_floor,
+    ):
         """Advance every ``ALIVE`` parcel by ``dt`` (s) and add its exchanges to ``S``.
 
         ``method``, ``kind``: ``INTERPOLATION`` and ``DEPOSITION`` codes;
         ``W`` (5, rows, cols) gas primitives with ghosts; ``thermo`` the mixture constants
         ``[R_c, cv_c, R_v, cv_v]``; ``S`` (5, rows, cols) source rates (added to, not
-        overwritten); ``inv_volume_dt = 1/(V dt)`` (m-3 s-1); grid arguments as
-        ``coupling.interpolation.grid_arguments``; ``bc`` deposition boundary codes;
-        ``hx, hy`` Epanechnikov half-widths (cells). Parcel arrays are updated in place.
+        overwritten); ``inv_volume_dt = 1/(V dt)`` (m-3 s-1); ``g`` the grid bundle
+        (``Grid.geometry``); ``bc`` deposition boundary codes; ``h = (hx, hy)`` Epanechnikov
+        half-widths (cells); ``parcels = (x, y, u, v, d, T, count, status)`` the parcel
+        arrays, updated in place; ``droplet = (fuel, carrier, model)`` the property and
+        model-parameter arrays of ``spray.droplet``.
 
         Returns the shortest remaining droplet lifetime (s) extrapolated with the d2-law
         from this step, ``dt d_new^2 / (d_n^2 - d_new^2)``, over the shrinking droplets whose
@@ -103,22 +103,26 @@ def _parcel_step_for(drag: int, heat: int, evaporation: int):
         about to vanish are left out so that a step limit built on it cannot shrink the
         step without bound as they vanish.
         """
+        _, _, u, v, d, T, count, _ = parcels
+        fuel, carrier, model = droplet
         gas = np.empty((N_GAS, BLOCK))
         saved = np.empty((N_SAVED, BLOCK))
         exchange = np.empty((N_EXCHANGE, BLOCK))
         lifetime = np.inf
-        for start in range(0, x.shape[0], BLOCK):
-            stop = min(start + BLOCK, x.shape[0])
-            sample_gas(method, W, thermo, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc,
-                       x, y, u, v, d, T, status, start, stop, dt, midpoint, gas, saved)  # fmt: skip
+        for start in range(0, u.shape[0], BLOCK):
+            stop = min(start + BLOCK, u.shape[0])
+            block = slice(start, stop)
+            sample_gas(method, W, thermo, g, bc, parcels, start, stop, dt, midpoint, gas, saved)
+            state = (u[block], v[block], d[block], T[block])
+            seen = (gas[0], gas[1], gas[2], gas[3], gas[4], gas[5])
             droplet_pass(
-                u[start:stop], v[start:stop], d[start:stop], T[start:stop], count[start:stop],
-                gas[0], gas[1], gas[2], gas[3], gas[4], gas[5], dt, fuel, carrier, drag, heat,
-                evaporation, d2_rate, exchange,
-            )  # fmt: skip
-            shortest = deposit_and_move(kind, S, inv_volume_dt, x0, y0, inv_dx, inv_dy, gx, gy,
-                                        nx, ny, bc, hx, hy, x, y, u, v, d, T, status, start,
-                                        stop, dt, saved, exchange, lifetime_floor)  # fmt: skip
+                state, count[block], seen, dt, fuel, carrier, model, drag, heat, evaporation,
+                exchange,
+            )
+            shortest = deposit_and_move(
+                kind, S, inv_volume_dt, g, bc, h, parcels, start, stop, dt, saved, exchange,
+                lifetime_floor,
+            )
             lifetime = min(lifetime, shortest)
         return lifetime
 
@@ -126,20 +130,19 @@ def _parcel_step_for(drag: int, heat: int, evaporation: int):
 
 
 @kernel
-def sample_gas(
-    method, W, thermo, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc,
-    x, y, u, v, d, T, status, start, stop, dt, midpoint, gas, saved,
-):  # fmt: skip
+def sample_gas(method, W, thermo, g, bc, parcels, start, stop, dt, midpoint, gas, saved):
     """Step 1 for parcels ``start:stop``: the gas at each sampling position into ``gas``
     (``N_GAS`` rows; block index ``p - start``), the position and the state at t_n into
     ``saved``. A parcel that is not stepped gets the gas at the origin (its droplet step is
     computed with it and discarded). The loop has no branch that differs between parcels
     (LLVM vectorises it, the stencil reads becoming gathers)."""
-    two_d = inv_dy != 0.0
+    x, y, u, v, d, T, _, status = parcels
+    x0, y0 = g.x0, g.y0
+    two_d = g.inv_dy != 0.0
     x_wrap = bc[0] == SIDE_PERIODIC
     y_wrap = two_d and bc[2] == SIDE_PERIODIC
-    length_x = nx / inv_dx
-    length_y = ny / inv_dy if two_d else 0.0
+    length_x = g.nx / g.inv_dx
+    length_y = g.ny / g.inv_dy if two_d else 0.0
     R_c, R_v = thermo[0], thermo[2]
     for p in range(start, stop):
         b = p - start
@@ -150,8 +153,7 @@ def sample_gas(
             if two_d:
                 py = wrap(py + 0.5 * dt * v[p], y0, length_y, y_wrap)
         # a parcel not stepped samples at the origin (its position need not be finite)
-        j0, j1, i0, i1, wy, wx = stencil(method, px if live else x0, py if live else y0, x0,
-                                         y0, inv_dx, inv_dy, gx, gy, nx, ny)  # fmt: skip
+        j0, j1, i0, i1, wy, wx = stencil(method, px if live else x0, py if live else y0, g)
         rho_g = gather(W[0], j0, j1, i0, i1, wy, wx)
         p_g = gather(W[3], j0, j1, i0, i1, wy, wx)
         Y_g = gather(W[4], j0, j1, i0, i1, wy, wx)
@@ -172,14 +174,14 @@ def sample_gas(
 
 @kernel
 def deposit_and_move(
-    kind, S, inv_volume_dt, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy,
-    x, y, u, v, d, T, status, start, stop, dt, saved, exchange, lifetime_floor,
-):  # fmt: skip
+    kind, S, inv_volume_dt, g, bc, h, parcels, start, stop, dt, saved, exchange, lifetime_floor
+):
     """Steps 3-4 for parcels ``start:stop`` after their droplet step: deposit each stepped
     parcel's exchanges (``exchange``, per parcel) at its sampling position, move it, mark
     it ``DEAD`` if it evaporated; put back the t_n state of the parcels not stepped.
     Returns the shortest remaining lifetime (``parcel_step``)."""
-    two_d = inv_dy != 0.0
+    x, y, u, v, d, T, _, status = parcels
+    two_d = g.inv_dy != 0.0
     lifetime = np.inf
     for p in range(start, stop):
         b = p - start
@@ -190,8 +192,7 @@ def deposit_and_move(
         amounts = (mass, exchange[1, b] * inv_volume_dt, exchange[2, b] * inv_volume_dt,
                    exchange[3, b] * inv_volume_dt, mass)  # fmt: skip
         # components rho, rho u, rho v, rho E, rho Y; the weights are computed once
-        deposit_parcel(kind, S, amounts, saved[0, b], saved[1, b], x0, y0, inv_dx, inv_dy,
-                       gx, gy, nx, ny, bc, hx, hy)  # fmt: skip
+        deposit_parcel(kind, S, amounts, saved[0, b], saved[1, b], g, bc, h)
         x[p] += 0.5 * (saved[2, b] + u[p]) * dt
         if two_d:
             y[p] += 0.5 * (saved[3, b] + v[p]) * dt

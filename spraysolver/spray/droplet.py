@@ -110,6 +110,7 @@ import math
 
 import numpy as np
 from numba import literally
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from spraysolver import vecmath
 from spraysolver.jit import kernel
@@ -137,6 +138,7 @@ from spraysolver.spray.models import (
     DRAG_NONE,
     DRAG_SCHILLER_NAUMANN,
     DRAG_STOKES,
+    DROPLET_PARAMS,
     EVAP_ABRAMZON_SIRIGNANO,
     EVAP_D2_LAW,
     EVAP_SPALDING,
@@ -144,6 +146,7 @@ from spraysolver.spray.models import (
     HEAT,
     HEAT_NONE,
     HEAT_RANZ_MARSHALL,
+    droplet_slot,
 )
 
 N_EXCHANGE = 5
@@ -155,6 +158,10 @@ N_AS_ITERATIONS = 4
 _KINK_MARGIN = 0.5
 """K: the linearised temperature target stops this far below the capped (boiling) point."""
 _PI6 = math.pi / 6.0
+N_MODEL_PARAMS = max(len(DROPLET_PARAMS), 1)
+"""Length of the model-parameter array (``spray.models.droplet_parameters``)."""
+D2_RATE = droplet_slot("d2_rate")
+"""Slot of the d2-law constant K (m2 s-1)."""
 
 
 def resolve_models(drag: str, heat: str, evaporation: str) -> tuple[int, int, int]:
@@ -234,16 +241,18 @@ def nusselt_sweep(Nu, Nu0, cpv_M, k):
 
 
 @kernel(inline="always")
-def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, evap, K_d2):
+def transfer_coefficients(T, d, slip, gas, fuel, carrier, heat, evap, model):
     """``(A, M, mu_f, dA/dT, dM/dT)``: heat transfer per unit diameter ``A`` (W m-1 K-1, heat
     flow into the droplet ``pi d A (T_g - T)``), evaporation rate per unit diameter ``M``
     (kg m-1 s-1, ``dm/dt = -pi d M``) and film viscosity ``mu_f`` (Pa s), at droplet
     temperature ``T``, diameter ``d`` and slip speed ``slip`` (m s-1); finite at ``d = 0``.
+    ``gas`` is ``(rho_g, u_g, v_g, T_g, p, Y_g)``, ``model`` the model-parameter tuple.
 
     The derivatives are those through the surface state only (``Y_s(T)`` in ``B_M`` and, by
     the blowing factor, in ``A``) at fixed film properties, ``Sh`` and ``Nu``: the dominant,
     exponential, dependence, used for the linearised temperature update (0 for models
     without a Spalding evaporation)."""
+    rho_g, _, _, T_g, p, Y_g = gas
     film = is_film(evap)
     Ys = Y_g
     dYs = 0.0
@@ -257,7 +266,7 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
     M = 0.0
     dM = 0.0
     if evap == EVAP_D2_LAW:
-        M = 0.25 * liquid_density(T, fuel) * K_d2
+        M = 0.25 * liquid_density(T, fuel) * model[D2_RATE]
     elif film:
         Sc = mu / rho_D
         Sh = 2.0 + 0.6 * sqrt_re * vecmath.pow(Sc, 1.0 / 3.0)
@@ -293,23 +302,22 @@ def transfer_coefficients(T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, e
 
 
 @kernel(inline="always")
-def droplet_rates(
-    u, v, d, T, m, rho_l, L, w, T_stop, rho_g, u_g, v_g, T_g, p, Y_g, fuel, carrier, codes, K_d2
-):
-    """Rates of one droplet: ``(lambda_u 1/s, S 1/s, dS/dT 1/(s K), T_eq K, lambda_T 1/s)``
+def droplet_rates(state, m, rho_l, L, w, T_stop, gas, fuel, carrier, codes, model):
+    """Rates of one droplet in ``state = (u, v, d, T)`` seen by ``gas = (rho_g, u_g, v_g, T_g,
+    p, Y_g)``: ``(lambda_u 1/s, S 1/s, dS/dT 1/(s K), T_eq K, lambda_T 1/s)``
     with ``du/dt = lambda_u (u_g - u)``, ``d zeta/dt = -S`` for ``zeta = (m/m_n)^(2/3)`` and
     the linearised heat balance ``dT/dt = lambda_T (T_eq - T)`` (module docstring). ``m``,
     ``rho_l``, ``L`` are the droplet's mass, liquid density and latent heat (J kg-1, used only
     with a heat-transfer model), ``w = S / M``, ``T_stop`` the temperature the Newton target
     does not cross (module docstring); ``codes = (drag, heat, evaporation)``. ``d = 0`` gives
     infinite rates of velocity and temperature (the vanishing droplet follows the gas)."""
+    u, v, d, T = state
+    rho_g, u_g, v_g, T_g, _, _ = gas
     drag, heat, evap = codes
     du = u_g - u
     dv = v_g - v
     slip = math.sqrt(du * du + dv * dv)
-    A, M, mu, dA, dM = transfer_coefficients(
-        T, d, slip, rho_g, T_g, p, Y_g, fuel, carrier, heat, evap, K_d2
-    )
+    A, M, mu, dA, dM = transfer_coefficients(T, d, slip, gas, fuel, carrier, heat, evap, model)
     lam_u = 0.0
     if drag != DRAG_NONE:
         if d > 0.0:
@@ -360,14 +368,18 @@ def as_tuples(fuel, carrier):
 
 
 @kernel(inline="always")
-def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, codes, K_d2):
-    """Advance one droplet by ``dt`` (s), exponential midpoint (see the module docstring).
+def droplet_step(state, gas, dt, fuel, carrier, codes, model):
+    """Advance one droplet ``state = (u, v, d, T)`` by ``dt`` (s) in the gas ``gas = (rho_g,
+    u_g, v_g, T_g, p, Y_g)``, exponential midpoint (see the module docstring).
 
     Returns ``(u, v, d, T, m_evap, px, py, energy, heat)`` per droplet: new state, evaporated
     mass (kg), momentum (kg m s-1), total energy (J) and convective heat (J) given to the gas.
     A droplet that fully evaporates returns ``d = 0``. ``fuel``, ``carrier``, ``codes`` are
-    the tuples of ``as_tuples`` (made once per kernel call, outside the parcel loop).
+    the tuples of ``as_tuples`` (made once per kernel call, outside the parcel loop),
+    ``model`` the model-parameter tuple (slots of ``spray.models.DROPLET_PARAMS``).
     """
+    u, v, d, T = state
+    _, u_g, v_g, _, p, _ = gas
     heat = codes[1]
     # rho_l = A exp(-(1 + e) ln B) (fuels.density_exponent): a density ratio is one exp
     e_n = density_exponent(T, fuel)
@@ -379,10 +391,10 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
         T_stop = saturation_temperature(X_MAX * p, fuel) - _KINK_MARGIN
     # zeta = (m/m_n)^(2/3) = (rho_l/rho_n)^(2/3) (d/d_n)^2: d zeta/dt = -S = -w M with
     # w = 4 / (rho_l d_n^2 q^2), q = (rho_n/rho_l)^(1/3) (so S = -d(d^2)/dt / d^2 at t_n)
+    w = 4.0 / (rho_n * d * d)
     lam_u, S, _, T_eq, lam_T = droplet_rates(
-        u, v, d, T, m_n, rho_n, L_n, 4.0 / (rho_n * d * d), T_stop, rho_g, u_g, v_g, T_g, p, Y_g,
-        fuel, carrier, codes, K_d2,
-    )  # fmt: skip
+        state, m_n, rho_n, L_n, w, T_stop, gas, fuel, carrier, codes, model
+    )
     # predictor: half step with the rates of t_n
     h = 0.5 * dt
     c = -vecmath.expm1(-lam_u * h)
@@ -399,11 +411,12 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
         L_h = latent_heat(T_h, fuel)
     zeta_h = max(1.0 - h * S, 0.0)
     sqrt_zeta = math.sqrt(zeta_h)
+    state_h = (u_h, v_h, d * sqrt_zeta * q_h, T_h)
+    m_h = m_n * zeta_h * sqrt_zeta
+    w = 4.0 / (rho_h * d * d * q_h * q_h)
     lam_u, S, dS, T_eq, lam_T = droplet_rates(
-        u_h, v_h, d * sqrt_zeta * q_h, T_h, m_n * zeta_h * sqrt_zeta, rho_h, L_h,
-        4.0 / (rho_h * d * d * q_h * q_h), T_stop, rho_g, u_g, v_g, T_g, p, Y_g, fuel, carrier,
-        codes, K_d2,
-    )  # fmt: skip
+        state_h, m_h, rho_h, L_h, w, T_stop, gas, fuel, carrier, codes, model
+    )
     # corrector: the full step with the midpoint rates
     c = -vecmath.expm1(-lam_u * dt)
     u_new = u + (u_g - u) * c
@@ -447,10 +460,7 @@ def droplet_step(u, v, d, T, rho_g, u_g, v_g, T_g, p, Y_g, dt, fuel, carrier, co
 
 
 @kernel
-def droplet_pass(
-    u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, drag, heat,
-    evaporation, d2_rate, exchange,
-):  # fmt: skip
+def droplet_pass(state, count, gas, dt, fuel, carrier, model, drag, heat, evaporation, exchange):
     """The loop of ``advance_droplets`` (same arguments, the model codes as three integers
     that must be compile-time constants: ``droplet_kernel`` and the parcel step pass their
     own constants, so that a kernel is compiled once per combination of models).
@@ -463,12 +473,13 @@ def droplet_pass(
     """
     codes = (literally(drag), literally(heat), literally(evaporation))
     fuel, carrier = as_tuples(fuel, carrier)
+    model = to_fixed_tuple(model, N_MODEL_PARAMS)
+    u, v, d, T = state
+    rho_g, u_g, v_g, T_g, p_g, Y_g = gas
     for i in range(u.size):
         live = d[i] > 0.0
-        res = droplet_step(
-            u[i], v[i], d[i], T[i], rho_g[i], u_g[i], v_g[i], T_g[i], p_g[i], Y_g[i],
-            dt, fuel, carrier, codes, d2_rate,
-        )  # fmt: skip
+        gas_i = (rho_g[i], u_g[i], v_g[i], T_g[i], p_g[i], Y_g[i])
+        res = droplet_step((u[i], v[i], d[i], T[i]), gas_i, dt, fuel, carrier, codes, model)
         u[i] = res[0] if live else u[i]
         v[i] = res[1] if live else v[i]
         d[i] = res[2] if live else d[i]
@@ -489,27 +500,35 @@ def droplet_kernel(drag: int, heat: int, evaporation: int):
     its on-disk cache keys on."""
 
     @kernel
-    def advance(u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, K, exchange):
-        droplet_pass(u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier,
-                     drag, heat, evaporation, K, exchange)  # fmt: skip
+    def advance(state, count, gas, dt, fuel, carrier, model, exchange):
+        droplet_pass(state, count, gas, dt, fuel, carrier, model, drag, heat, evaporation, exchange)
 
     return advance
 
 
 def advance_droplets(
-    u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, codes, d2_rate, exchange
+    state: tuple[np.ndarray, ...],
+    count: np.ndarray,
+    gas: tuple[np.ndarray, ...],
+    dt: float,
+    fuel: np.ndarray,
+    carrier: np.ndarray,
+    codes: tuple[int, int, int],
+    model: np.ndarray,
+    exchange: np.ndarray,
 ) -> None:
     """Advance every droplet by ``dt`` in place and write the parcel exchanges.
 
-    Arrays of length n (float64): droplet ``u, v`` (m s-1), ``d`` (m), ``T`` (K), ``count``
-    (droplets per parcel), and the gas seen by each parcel ``rho_g`` (kg m-3), ``u_g, v_g``
-    (m s-1), ``T_g`` (K), ``p_g`` (Pa), ``Y_g`` (1). ``fuel = Fuel.params``, ``carrier =
+    Arrays of length n (float64): droplet ``state = (u, v, d, T)`` (m s-1, m s-1, m, K),
+    ``count`` (droplets per parcel), and the gas seen by each parcel ``gas = (rho_g, u_g, v_g,
+    T_g, p_g, Y_g)`` (kg m-3, m s-1, m s-1, K, Pa, 1). ``fuel = Fuel.params``, ``carrier =
     Carrier.params``, ``codes = (drag, heat, evaporation)`` integer codes (``resolve_models``),
-    ``d2_rate`` the d2-law constant K (m2 s-1). ``exchange`` (5, n) receives, per parcel, the
-    quantities given to the gas (rows: evaporated mass kg, x and y momentum kg m s-1, total
-    energy J, convective heat J). Parcels with ``d <= 0`` are left as they are (zero
+    ``model`` the model-parameter array (``spray.models.droplet_parameters``). ``exchange``
+    (5, n) receives, per parcel, the quantities given to the gas (rows: evaporated mass kg, x
+    and y momentum kg m s-1, total energy J, convective heat J). Parcels with ``d <= 0`` are
+    left as they are (zero
     exchange).
     """
     droplet_kernel(*(int(code) for code in codes))(
-        u, v, d, T, count, rho_g, u_g, v_g, T_g, p_g, Y_g, dt, fuel, carrier, d2_rate, exchange
+        tuple(state), count, tuple(gas), dt, fuel, carrier, model, exchange
     )

@@ -8,6 +8,10 @@ families are implemented by Python classes (``impl``) or are plain names. See
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
+import numpy as np
+
 from spraysolver.gas.models import SIDE_REFLECT, SIDE_STICK
 from spraysolver.registry import Model, Param, Registry
 from spraysolver.spray.fuel_library import LIBRARY
@@ -185,3 +189,27 @@ FUEL = Registry(
     tuple(Model(name, code, data["source"]) for code, (name, data) in enumerate(LIBRARY.items())),
 )
 """The fuel library by case-file name (``spray.fuels.FUELS`` holds the ``Fuel`` objects)."""
+
+DROPLET_PARAMS: tuple[Param, ...] = DRAG.params() + HEAT.params() + EVAPORATION.params()
+"""The droplet models' parameters: the slots, in this order, of the model-parameter array the
+droplet kernels take (``droplet_parameters``). A model's coefficient is a ``Param`` of its
+registry entry and its kernel reads it at ``droplet_slot(key)``."""
+
+
+def droplet_slot(key: str) -> int:
+    """The slot of parameter ``key`` in the droplet kernels' model-parameter array."""
+    return [p.key for p in DROPLET_PARAMS].index(key)
+
+
+def droplet_parameters(values: Mapping[str, float]) -> np.ndarray:
+    """The model-parameter array (float64, slots of ``DROPLET_PARAMS``) from ``Param.key ->
+    value``; a parameter not given takes its default, or 0 (read only by its own model, which
+    the case schema requires it for)."""
+    unknown = sorted(set(values) - {p.key for p in DROPLET_PARAMS})
+    if unknown:
+        raise ValueError(f"unknown droplet model parameter(s) {unknown}")
+    out = np.zeros(max(len(DROPLET_PARAMS), 1))
+    for k, param in enumerate(DROPLET_PARAMS):
+        value = values.get(param.key, param.default)
+        out[k] = 0.0 if value is None else float(value)
+    return out

@@ -10,6 +10,7 @@ energy ``e = h_l(T) + (u^2 + v^2)/2`` with ``h_l = cp_v T - L(T)`` (``fuels.liqu
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from spraysolver.grid import Grid
 from spraysolver.jit import kernel
 from spraysolver.spray.fuels import Carrier, Fuel, liquid_density, liquid_enthalpy
 from spraysolver.spray.injection import Injector
+from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import (
     FLOAT_FIELDS,
     ParcelBatch,
@@ -71,15 +73,16 @@ def parcel_densities(T, fuel, out):
 
 class Spray:
     """Parcels plus the fuel (``fuel``), film carrier (``carrier``), model codes
-    (``spray.droplet.resolve_models``), d2-law constant ``d2_rate`` (m2 s-1), parcel
-    boundary codes (``spray.parcels.boundary_codes``) and injectors."""
+    (``spray.droplet.resolve_models``), the models' parameters ``model_params``
+    (``Param.key -> value``, e.g. ``{"d2_rate": 1e-7}``, see ``spray.models.DROPLET_PARAMS``),
+    parcel boundary codes (``spray.parcels.boundary_codes``) and injectors."""
 
     def __init__(
         self,
         fuel: Fuel,
         carrier: Carrier,
         codes: tuple[int, int, int],
-        d2_rate: float,
+        model_params: Mapping[str, float],
         sides: np.ndarray,
         injectors: list[Injector],
     ) -> None:
@@ -87,7 +90,7 @@ class Spray:
         self.fuel_params = fuel.params
         self.carrier_params = carrier.params
         self.codes = tuple(int(code) for code in codes)
-        self.d2_rate = float(d2_rate)
+        self.model_params = droplet_parameters(model_params)
         self.sides = sides
         self.injectors = injectors
         self.parcels = Parcels()
