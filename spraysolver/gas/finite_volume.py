@@ -28,6 +28,7 @@ from spraysolver.gas.reconstruction import limited_slope
 from spraysolver.gas.riemann import numerical_flux
 from spraysolver.gas.thermo import mixture_gamma, mixture_gamma_h
 from spraysolver.gas.transport import diffusive_flux
+from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
 
 
@@ -113,18 +114,18 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
     transport_code = TRANSPORT.code(transport)
 
     @kernel
-    def advance_stage(
-        W, U, U0, S, a, b, dt, inv_dx, inv_dy, thermo, gx, gy, nx, ny, bufs, fuel, carrier
-    ):
+    def advance_stage(W, U, U0, S, a, b, dt, g, thermo, bufs, fuel, carrier):
         """One SSP-RK stage in the interior: ``U <- a U0 + b (U + dt L(U))``, with
         ``L = S - (F_{i+1/2} - F_{i-1/2})/dx - (G_{j+1/2} - G_{j-1/2})/dy``.
 
         ``W`` holds the primitives of ``U`` with filled ghost cells (``U`` itself is only
-        read at the cell being updated, so updating in place is safe). ``inv_dy = 0`` means
-        1D: no y faces. ``bufs`` is scratch of shape ``(3, 5, nx + 1)``: the x faces of the
-        current row and a ring of two y-face rows. ``fuel``, ``carrier``: the property
-        arrays of the laminar fluxes (``Fuel.params``, ``Carrier.params``; unused inviscid).
+        read at the cell being updated, so updating in place is safe). ``g`` is the grid
+        bundle (``Grid.geometry``; ``inv_dy = 0`` means 1D: no y faces). ``bufs`` is scratch
+        of shape ``(3, 5, nx + 1)``: the x faces of the current row and a ring of two y-face
+        rows. ``fuel``, ``carrier``: the property arrays of the laminar fluxes
+        (``Fuel.params``, ``Carrier.params``; unused inviscid).
         """
+        inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
         two_d = inv_dy != 0.0
         dj = 1 if two_d else 0
         xf = bufs[0]
@@ -179,22 +180,14 @@ def _stencil_rows(A, j, dj, di, i0):
 
 
 @kernel
-def max_signal_rate(
-    U: np.ndarray,
-    thermo: np.ndarray,
-    inv_dx: float,
-    inv_dy: float,
-    gx: int,
-    gy: int,
-    nx: int,
-    ny: int,
-) -> float:
+def max_signal_rate(U: np.ndarray, thermo: np.ndarray, g: Geometry) -> float:
     """max over cells of ``(|u| + c)/dx + (|v| + c)/dy`` (s-1), from the conservative state
-    ``U``; pass ``inv_dy = 0`` in 1D. NaN if any cell is non-finite or has ``rho <= 0`` or
-    ``p <= 0``.
+    ``U`` on the grid ``g`` (``inv_dy = 0`` in 1D). NaN if any cell is non-finite or has
+    ``rho <= 0`` or ``p <= 0``.
 
     The explicit step of the unsplit scheme is stable for ``dt * rate <= CFL <= 1``.
     """
+    inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
     rate = 0.0
     for j in range(gy, gy + ny):
         for i in range(gx, gx + nx):

@@ -55,6 +55,7 @@ class Gas:
         self._U0 = grid.field(NVAR)
         self._bufs = np.zeros((3, NVAR, grid.nx + 1))
         self._bounds = (grid.gx, grid.gy, grid.nx, grid.ny)
+        self._geometry = grid.geometry
 
     def update_primitives(self) -> np.ndarray:
         """Recompute ``W = (rho, u, v, p, Y)`` from ``U``, ghosts included, and return it."""
@@ -70,9 +71,7 @@ class Gas:
     def max_signal_rate(self) -> float:
         """max of ``(|u| + c)/dx + (|v| + c)/dy`` over cells (s-1); NaN if a cell is
         non-finite or non-physical (``rho <= 0`` or ``p <= 0``)."""
-        g = self.grid
-        inv_dy = 1.0 / g.dy if g.dim == 2 else 0.0
-        return max_signal_rate(self.U, self.thermo, 1.0 / g.dx, inv_dy, *self._bounds)
+        return max_signal_rate(self.U, self.thermo, self._geometry)
 
     def max_diffusive_rate(self) -> float:
         """max of ``2 nu_max (1/dx^2 + 1/dy^2)`` over cells (s-1), 0 for an inviscid gas
@@ -80,24 +79,18 @@ class Gas:
         ``dt (acoustic + diffusive rate) <= CFL``."""
         if self.transport == "inviscid":
             return 0.0
-        g = self.grid
-        inv_dy = 1.0 / g.dy if g.dim == 2 else 0.0
         W = self.update_primitives()
-        return max_diffusive_rate(
-            W, self.thermo, self._fuel, self._carrier, 1.0 / g.dx, inv_dy, *self._bounds
-        )
+        return max_diffusive_rate(W, self.thermo, self._fuel, self._carrier, self._geometry)
 
     def advance(self, dt: float) -> None:
         """Advance ``U`` by ``dt`` seconds with the SSP Runge-Kutta scheme."""
-        g = self.grid
-        inv_dy = 1.0 / g.dy if g.dim == 2 else 0.0
         np.copyto(self._U0, self.U)
         for a, b in self.stages:
             W = self.update_primitives()
             self._stage(
-                W, self.U, self._U0, self.source, a, b, dt, 1.0 / g.dx, inv_dy, self.thermo,
-                *self._bounds, self._bufs, self._fuel, self._carrier,
-            )  # fmt: skip
+                W, self.U, self._U0, self.source, a, b, dt, self._geometry, self.thermo,
+                self._bufs, self._fuel, self._carrier,
+            )
 
     def interior(self, array: np.ndarray) -> np.ndarray:
         """View of the interior cells of a ghosted ``(nvar, rows, cols)`` array."""

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
 from spraysolver.spray.fuels import film_properties
 
@@ -72,15 +73,12 @@ def max_diffusive_rate(
     thermo: np.ndarray,
     fuel: np.ndarray,
     carrier: np.ndarray,
-    inv_dx: float,
-    inv_dy: float,
-    gx: int,
-    gy: int,
-    nx: int,
-    ny: int,
+    g: Geometry,
 ) -> float:
     """max over cells of ``2 nu_max (1/dx^2 + 1/dy^2)`` (s-1), ``nu_max = max(4/3 mu, k/cv,
-    rho D) / rho`` at the cell's ``T``, ``Y`` (primitives ``W``); ``inv_dy = 0`` in 1D."""
+    rho D) / rho`` at the cell's ``T``, ``Y`` (primitives ``W``) on the grid ``g``
+    (``inv_dy = 0`` in 1D)."""
+    inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
     R_c, cv_c, R_v, cv_v = thermo[0], thermo[1], thermo[2], thermo[3]
     geometry = 2.0 * (inv_dx * inv_dx + inv_dy * inv_dy)
     rate = 0.0

@@ -184,8 +184,9 @@ def droplet_mass(d: float, T: float, fuel: np.ndarray) -> float:
 
 
 @kernel
-def drag_factor(kind: int, Re: float) -> float:
-    """f(Re) = C_D Re / 24 for the ``DRAG`` code ``kind`` (0 for ``none``)."""
+def drag_factor(kind: int, Re: float, model: tuple) -> float:
+    """f(Re) = C_D Re / 24 for the ``DRAG`` code ``kind`` (0 for ``none``); ``model`` the
+    model-parameter tuple (slots of ``spray.models.DROPLET_PARAMS``)."""
     if kind == DRAG_STOKES:
         return 1.0
     if kind == DRAG_SCHILLER_NAUMANN:
@@ -322,7 +323,7 @@ def droplet_rates(state, m, rho_l, L, w, T_stop, gas, fuel, carrier, codes, mode
     if drag != DRAG_NONE:
         if d > 0.0:
             Re = rho_g * slip * d / mu
-            lam_u = drag_factor(drag, Re) * 18.0 * mu / (rho_l * d * d)
+            lam_u = drag_factor(drag, Re, model) * 18.0 * mu / (rho_l * d * d)
         else:
             lam_u = np.inf
     T_eq = T
