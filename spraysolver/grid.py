@@ -104,10 +104,8 @@ class Grid:
     def geometry(self) -> Geometry:
         """The kernels' grid bundle (``inv_dy = 0`` in 1D)."""
         inv_dy = 1.0 / self.dy if self.dim == 2 else 0.0
-        return Geometry(
-            float(self.x0), float(self.y0), 1.0 / self.dx, inv_dy,
-            self.gx, self.gy, self.nx, self.ny,
-        )  # fmt: skip
+        origin = (float(self.x0), float(self.y0))
+        return Geometry(*origin, 1.0 / self.dx, inv_dy, self.gx, self.gy, self.nx, self.ny)
 
     def field(self, nvar: int | None = None) -> np.ndarray:
         """A zeroed ghosted array: ``(rows, columns)`` or ``(nvar, rows, columns)``."""

@@ -78,7 +78,7 @@ def _face_row(W, axis, j, i0, n_faces, thermo, out, limiter, flux, transport, la
         YL, YR = _face_values(y0[f], y1[f], y2[f], y3[f], limiter)
         gL, hL = mixture_gamma_h(YL, thermo)
         gR, hR = mixture_gamma_h(YR, thermo)
-        F = numerical_flux(flux, rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR)
+        F = numerical_flux(flux, (rL, unL, utL, pL, YL, gL, hL), (rR, unR, utR, pR, YR, gR, hR))
         f_mass[f] = F[0]
         if transport == TRANSPORT_INVISCID:
             f_un[f] = F[1]
@@ -88,10 +88,9 @@ def _face_row(W, axis, j, i0, n_faces, thermo, out, limiter, flux, transport, la
         else:
             dun_dt = ((nLp[f] - nLm[f]) + (nRp[f] - nRm[f])) * quarter_inv_dt
             dut_dt = ((tLp[f] - tLm[f]) + (tRp[f] - tRm[f])) * quarter_inv_dt
-            D = diffusive_flux(
-                r1[f], n1[f], t1[f], p1[f], y1[f], r2[f], n2[f], t2[f], p2[f], y2[f],
-                dun_dt, dut_dt, inv_dn, thermo, fuel, carrier,
-            )  # fmt: skip
+            cell_L = (r1[f], n1[f], t1[f], p1[f], y1[f])
+            cell_R = (r2[f], n2[f], t2[f], p2[f], y2[f])
+            D = diffusive_flux(cell_L, cell_R, dun_dt, dut_dt, inv_dn, thermo, fuel, carrier)
             f_un[f] = F[1] + D[0]
             f_ut[f] = F[2] + D[1]
             f_energy[f] = F[3] + D[2]

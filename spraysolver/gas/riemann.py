@@ -1,8 +1,9 @@
 """Approximate Riemann solvers: numerical flux normal to a cell face.
 
 Each flux function takes the reconstructed left and right primitive states at the face in
-face-normal coordinates (``un`` normal, ``ut`` tangential velocity, m s-1), each side with
-its mixture ``g = gamma`` and ``h = 1/(gamma - 1)`` (so that ``rho e = h p``), and returns
+face-normal coordinates, each a tuple ``(rho, un, ut, p, Y, g, h)`` (``un`` normal, ``ut``
+tangential velocity, m s-1) with its mixture ``g = gamma`` and ``h = 1/(gamma - 1)`` (so that
+``rho e = h p``), and returns
 the five fluxes ``(mass, normal momentum, tangential momentum, energy, vapour mass)`` per
 unit face area. Tangential velocity and vapour mass fraction are carried by the contact.
 
@@ -30,11 +31,13 @@ def _physical_flux(r, un, ut, p, Y, h):
 
 
 @kernel
-def rusanov_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR):
+def rusanov_flux(L, R):
     """Local Lax-Friedrichs (Rusanov 1961) flux.
 
     F = (F_L + F_R)/2 - s_max (U_R - U_L)/2,  s_max = max(|u_L| + c_L, |u_R| + c_R).
     """
+    rL, unL, utL, pL, YL, gL, hL = L
+    rR, unR, utR, pR, YR, gR, hR = R
     FL, EL = _physical_flux(rL, unL, utL, pL, YL, hL)
     FR, ER = _physical_flux(rR, unR, utR, pR, YR, hR)
     s = max(abs(unL) + math.sqrt(gL * pL / rL), abs(unR) + math.sqrt(gR * pR / rR))
@@ -48,7 +51,7 @@ def rusanov_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR):
 
 
 @kernel(inline="always")
-def hllc_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR):
+def hllc_flux(L, R):
     """HLLC flux (Toro, Spruce & Speares 1994; Toro 2009, section 10.4).
 
     Wave speeds after Davis (1988): ``S_L = min(u_L - c_L, u_R - c_R)``,
@@ -62,6 +65,8 @@ def hllc_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR):
     supersonic case F = F_K), and the star state of eq. 10.39,
     ``U*_K = rho_K (S_K - u_K)/(S_K - S*) [1, S*, ut_K, E_K/rho_K + (S* - u_K)(S* + p_K/(rho_K (S_K - u_K))), Y_K]``.
     """  # noqa: E501
+    rL, unL, utL, pL, YL, gL, hL = L
+    rR, unR, utR, pR, YR, gR, hR = R
     cL = math.sqrt(gL * pL / rL)
     cR = math.sqrt(gR * pR / rR)
     SL = min(unL - cL, unR - cR)
@@ -93,9 +98,9 @@ def hllc_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR):
 
 
 @kernel(inline="always")
-def numerical_flux(kind, rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR):
+def numerical_flux(kind, L, R):
     """The flux with ``gas.models.FLUX`` code ``kind`` (a compile-time constant in the
     kernels)."""
     if kind == FLUX_HLLC:
-        return hllc_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR)
-    return rusanov_flux(rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR)
+        return hllc_flux(L, R)
+    return rusanov_flux(L, R)

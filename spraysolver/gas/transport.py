@@ -42,13 +42,13 @@ from spraysolver.spray.fuels import film_properties
 
 
 @kernel(inline="always")
-def diffusive_flux(
-    rL, unL, utL, pL, YL, rR, unR, utR, pR, YR, dun_dt, dut_dt, inv_dn, thermo, fuel, carrier
-):
+def diffusive_flux(L, R, dun_dt, dut_dt, inv_dn, thermo, fuel, carrier):
     """``(f_un, f_ut, f_energy, f_vapour)``: the diffusive flux through a face between cells
-    L and R (primitives ``rho, u_n, u_t, p, Y``) at distance ``1/inv_dn`` (m), with the
+    L and R (primitive tuples ``(rho, u_n, u_t, p, Y)``) at distance ``1/inv_dn`` (m), with the
     tangential derivatives ``dun_dt``, ``dut_dt`` (s-1) of the normal and tangential
     velocity at the face (0 in 1D); sign: to be added to the Euler flux."""
+    rL, unL, utL, pL, YL = L
+    rR, unR, utR, pR, YR = R
     R_c, cv_c, R_v, cv_v = thermo[0], thermo[1], thermo[2], thermo[3]
     T_L = pL / (rL * ((1.0 - YL) * R_c + YL * R_v))
     T_R = pR / (rR * ((1.0 - YR) * R_c + YR * R_v))
