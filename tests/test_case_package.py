@@ -8,7 +8,7 @@ import sys
 from typing import get_args
 
 import pytest
-from conftest import CASES
+from helpers import CASES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,8 +17,6 @@ from spraysolver.case import schema
 from spraysolver.case.errors import ConfigError, allowed
 from spraysolver.case.load import validate_case
 from spraysolver.case.rules import _check_profile
-from spraysolver.coupling import models as coupling_models
-from spraysolver.gas import models as gas_models
 from spraysolver.spray import models as spray_models
 
 NO_NUMBA = """
@@ -26,9 +24,9 @@ import sys
 from spraysolver.cli import main
 code = main(["validate", sys.argv[1]])
 loaded = sorted(m for m in sys.modules if m == "numba" or m.startswith(("numba.", "llvmlite")))
-physics = ("gas", "spray", "coupling")  # their __init__ and registries are kernel-free
+physics = ("gas", "spray", "coupling")  # their __init__, registries and data are kernel-free
 kernels = sorted(m for m in sys.modules if m.count(".") == 2 and m.split(".")[1] in physics
-                 and not m.endswith((".models", ".scaling")))
+                 and not m.endswith((".models", ".scaling", ".fuel_library")))
 print(code, loaded, kernels)
 """
 
@@ -40,44 +38,6 @@ def test_validate_loads_no_numba_and_no_kernel(case):
         capture_output=True, text=True, check=True,
     ).stdout.splitlines()[-1]  # fmt: skip
     assert out == "0 [] []"
-
-
-def _codes(registry) -> dict[str, int]:
-    return {m.name: m.code for m in registry}
-
-
-def test_registry_stubs_agree_with_the_kernels_codes():
-    """Until the registries own the kernels' codes, they must match the tables the kernels use."""
-    from spraysolver.coupling.deposition import BOUNDARY_CODES, DEPOSITIONS
-    from spraysolver.coupling.exchange import SPLITTINGS
-    from spraysolver.coupling.interpolation import INTERPOLATIONS
-    from spraysolver.gas.boundaries import BOUNDARY_KINDS
-    from spraysolver.gas.reconstruction import LIMITERS
-    from spraysolver.gas.riemann import FLUXES
-    from spraysolver.gas.thermo import R_UNIVERSAL
-    from spraysolver.gas.time_integration import INTEGRATORS
-    from spraysolver.gas.transport import TRANSPORT
-    from spraysolver.spray.fuels import FUELS
-    from spraysolver.spray.injection import INJECTORS, SAMPLING_METHODS, SIZE_DISTRIBUTIONS
-    from spraysolver.spray.parcels import Parcels
-
-    assert _codes(gas_models.FLUX) == FLUXES
-    assert _codes(gas_models.RECONSTRUCTION) == LIMITERS
-    assert _codes(gas_models.TRANSPORT) == TRANSPORT
-    assert gas_models.INTEGRATOR.names == tuple(INTEGRATORS)
-    assert _codes(gas_models.BOUNDARY) == BOUNDARY_CODES
-    assert gas_models.BOUNDARY.names == BOUNDARY_KINDS
-    assert gas_models.R_UNIVERSAL == R_UNIVERSAL
-    assert _codes(coupling_models.DEPOSITION) == DEPOSITIONS
-    assert _codes(coupling_models.INTERPOLATION) == INTERPOLATIONS
-    assert coupling_models.SPLITTING.names == SPLITTINGS
-    assert set(spray_models.INJECTOR.names) == set(INJECTORS)
-    for model in spray_models.INJECTOR:
-        assert model.load() is INJECTORS[model.name]
-    assert spray_models.SIZE.names == tuple(SIZE_DISTRIBUTIONS)
-    assert spray_models.SAMPLING.names == SAMPLING_METHODS
-    assert spray_models.FUEL.names == (*FUELS, "custom")
-    assert spray_models.BYTES_PER_PARCEL == Parcels.BYTES_PER_PARCEL
 
 
 def test_tagged_unions_are_the_registries():

@@ -9,9 +9,9 @@ a module, else to ``spraysolver.a``.
 Layers, lowest first; a module may import from its own layer or a lower one only:
 
 0. ``spraysolver`` (the version) and ``registry``: the contract of the model families.
-1. ``jit``, ``vecmath``, ``grid``, the registries ``<package>.models`` and
-   ``spray.scaling`` (the parcel rule's arithmetic): no kernel in the registries and the
-   rule, so that the case schema above them loads no numba.
+1. ``jit``, ``vecmath``, ``grid``, the registries ``<package>.models``, the fuel data
+   ``spray.fuel_library`` and ``spray.scaling`` (the parcel rule's arithmetic): no kernel
+   in them, so that the case schema above them loads no numba.
 2. ``gas``, ``spray`` (the physics and their kernels; ``gas.transport`` uses the fuel's film
    properties and ``spray.fuels`` the gas constant, so they share a layer).
 3. ``coupling`` (gas <-> parcels).
@@ -33,7 +33,16 @@ PACKAGE = Path(spraysolver.__file__).resolve().parent
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("spraysolver", "registry"),
-    ("jit", "vecmath", "grid", "gas.models", "spray.models", "coupling.models", "spray.scaling"),
+    (
+        "jit",
+        "vecmath",
+        "grid",
+        "gas.models",
+        "spray.models",
+        "spray.fuel_library",
+        "coupling.models",
+        "spray.scaling",
+    ),
     ("gas", "spray"),
     ("coupling",),
     ("case",),
@@ -42,6 +51,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("campaign", "analysis", "baselines", "bench"),
     ("cli", "__main__"),
 )
+
 
 def _module_name(path: Path) -> str:
     parts = path.relative_to(PACKAGE.parent).with_suffix("").parts

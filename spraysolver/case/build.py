@@ -28,7 +28,6 @@ from spraysolver.grid import Grid
 from spraysolver.spray.droplet import resolve_models
 from spraysolver.spray.fuels import FUELS, Carrier, Fuel, liquid_density
 from spraysolver.spray.injection import (
-    INJECTORS,
     UNIFORM,
     FourierProfile,
     InitialCloud,
@@ -39,6 +38,7 @@ from spraysolver.spray.injection import (
     injector_stream,
     size_distribution,
 )
+from spraysolver.spray.models import INJECTOR
 from spraysolver.spray.parcels import boundary_codes, sides_from_gas
 from spraysolver.spray.spray import Spray
 
@@ -178,7 +178,7 @@ def build_spray(
             if inj.type == "cone":
                 where["half_angle"] = inj.half_angle
         injectors.append(
-            INJECTORS[inj.type](
+            INJECTOR[inj.type].load()(
                 direction=direction,
                 speed=inj.speed,
                 mass_flow_rate=inj.mass_flow_rate,
@@ -196,8 +196,7 @@ def build_spray(
         )
     sides = boundary_codes(sides_from_gas(gas_kinds, cfg.walls), dim)
     codes = resolve_models(cfg.drag, cfg.heat, cfg.evaporation)
-    model_params = cfg.model_params()  # {param.key: value}; today's Spray takes the d2 rate
-    spray = Spray(fuel, carrier, codes, model_params.get("d2_rate", 0.0), sides, injectors)
+    spray = Spray(fuel, carrier, codes, cfg.model_params(), sides, injectors)
     for k, cloud in enumerate(cfg.cloud):
         x, y = _region(cloud, grid)
         volume = (x[1] - x[0]) * ((y[1] - y[0]) if dim == 2 else 1.0)

@@ -22,7 +22,7 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
 from spraysolver.case.schema import INT64_MAX, Case, Side
-from spraysolver.gas.models import BOUNDARY
+from spraysolver.gas.models import GAS_SIDES
 
 
 class ConfigError(ValueError):
@@ -162,7 +162,7 @@ def _allowed_type(annotation: Any, meta: list[Any], plural: bool = False) -> str
     meta = [*meta, *inner]
     bounds = _bounds(meta)
     if bare is Side:
-        kinds = [toml_value(k) for k in BOUNDARY.names if k != "inflow"]
+        kinds = [toml_value(k) for k in GAS_SIDES if k != "inflow"]
         return ", ".join(kinds) + ' or an inflow table {type = "inflow", rho = ..., p = ...}'
     if get_origin(bare) is Literal:
         return _or_list([toml_value(v) for v in get_args(bare)])

@@ -25,7 +25,15 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
 
 from spraysolver.coupling.models import BANDWIDTH_UNIT, DEPOSITION, INTERPOLATION, SPLITTING
-from spraysolver.gas.models import BOUNDARY, FLUX, INTEGRATOR, RECONSTRUCTION, TRANSPORT
+from spraysolver.gas.models import (
+    AIR_CP,
+    AIR_MOLAR_MASS,
+    FLUX,
+    GAS_SIDES,
+    INTEGRATOR,
+    RECONSTRUCTION,
+    TRANSPORT,
+)
 from spraysolver.registry import Registry
 from spraysolver.spray.models import (
     DRAG,
@@ -328,7 +336,7 @@ def param_fields(table: str) -> dict[str, Any]:
 
 
 class _SprayModels(_Strict):
-    fuel: Literal[FUEL.names] = Field(  # type: ignore[valid-type]
+    fuel: Literal[(*FUEL.names, "custom")] = Field(  # type: ignore[valid-type]
         "n-heptane", description='liquid from the fuel library, or "custom"'
     )
     custom_fuel: CustomFuel | None = Field(
@@ -461,7 +469,7 @@ class Species(_Strict):
     )
 
 
-AIR = Species(molar_mass=0.0289647, cp=1004.5)
+AIR = Species(molar_mass=AIR_MOLAR_MASS, cp=AIR_CP)
 N_HEPTANE_VAPOR = Species(molar_mass=0.100204, cp=2240.0)
 
 
@@ -538,7 +546,7 @@ class Side(_Strict):
     (``x_low = {type = "inflow", rho = 1.2, u = 10.0, p = 101325.0}``).
     """
 
-    type: Literal[BOUNDARY.names] = Field(  # type: ignore[valid-type]
+    type: Literal[GAS_SIDES] = Field(  # type: ignore[valid-type]
         description="boundary kind"
     )
     rho: Positive | None = Field(None, description="inflow density (kg m-3); inflow only")

@@ -39,7 +39,7 @@ statistical variance is ``f int K^2 / (n dx^d)`` with ``int K^2`` = 1, 2/3, 11/2
   ``S^(2 pi m) = 0``).
 
 The Epanechnikov half-width ``h`` (the bandwidth, support ``|x - x_p| <= h``) is given to the
-kernels in cells per axis (``hx``, ``hy``); ``bandwidth_cells`` converts a width in metres,
+kernels in cells per axis (``h = (hx, hy)``); ``bandwidth_cells`` converts a width in metres,
 which stays fixed under mesh refinement (its bias then no longer shrinks with ``dx``), or one in
 cells, which refines with the mesh.
 
@@ -70,21 +70,21 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from spraysolver.coupling.interpolation import OUTSIDE_TOLERANCE, cell_coordinate, containing_cell
+from spraysolver.coupling.interpolation import assert_inside, cell_coordinate, containing_cell
+from spraysolver.coupling.models import (
+    DEPOSIT_EPANECHNIKOV,
+    DEPOSIT_LINEAR,
+    DEPOSIT_NEAREST,
+    DEPOSIT_QUADRATIC,
+)
+from spraysolver.gas.models import BOUNDARY, SIDE_PERIODIC, SIDES
+from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
-
-DEPOSITIONS = {"nearest": 0, "linear": 1, "quadratic": 2, "epanechnikov": 3}
-"""Case-file name of each parcel -> gas deposition kernel and its code in ``deposit_parcel``."""
-
-BOUNDARY_CODES = {"periodic": 0, "wall": 1, "outflow": 2, "inflow": 3}
-"""Boundary kind codes (the order of ``spraysolver.gas.boundaries.BOUNDARY_KINDS``)."""
-
-PERIODIC = 0
-SIDES = ("x_low", "x_high", "y_low", "y_high")
 
 
 def boundary_codes(kinds: Mapping[str, object]) -> np.ndarray:
-    """The ``bc`` array ``(x_low, x_high, y_low, y_high)`` of ``BOUNDARY_CODES`` (int64).
+    """The ``bc`` array ``(x_low, x_high, y_low, y_high)`` of ``gas.models.BOUNDARY`` codes
+    (int64).
 
     ``kinds`` maps a side to a kind name or to an object with a ``kind`` attribute (a
     ``BoundaryCondition``); missing y sides (1D) are set periodic, which 1D never reads.
@@ -92,7 +92,7 @@ def boundary_codes(kinds: Mapping[str, object]) -> np.ndarray:
     codes = np.zeros(4, dtype=np.int64)
     for n, side in enumerate(SIDES):
         kind = kinds.get(side, "periodic")
-        codes[n] = BOUNDARY_CODES[getattr(kind, "kind", kind)]
+        codes[n] = BOUNDARY.code(getattr(kind, "kind", kind))
     return codes
 
 
@@ -115,9 +115,9 @@ def fold_index(k, n, low, high):
     wrapped across a periodic side, mirrored about any other (codes ``low``, ``high``)."""
     while k < 0 or k >= n:
         if k < 0:
-            k = k + n if low == PERIODIC else -1 - k
+            k = k + n if low == SIDE_PERIODIC else -1 - k
         else:
-            k = k - n if high == PERIODIC else 2 * n - 1 - k
+            k = k - n if high == SIDE_PERIODIC else 2 * n - 1 - k
     return k
 
 
@@ -162,25 +162,27 @@ def _add(A, row, col, amount, w):
 
 
 @kernel(inline="always")
-def deposit_nearest(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc):
+def deposit_nearest(A, amount, px, py, g, bc):
     """Nearest-node deposition (the kernel of Schmidt & Bedford 2018): ``A[:, cell] += amount``."""
-    i = containing_cell(cell_coordinate(px, x0, inv_dx, nx), nx)
+    i = containing_cell(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx)
     j = 0
-    if inv_dy != 0.0:
-        j = containing_cell(cell_coordinate(py, y0, inv_dy, ny), ny)
-    _add(A, gy + j, gx + i, amount, 1.0)
+    if g.inv_dy != 0.0:
+        j = containing_cell(cell_coordinate(py, g.y0, g.inv_dy, g.ny), g.ny)
+    _add(A, g.gy + j, g.gx + i, amount, 1.0)
 
 
 @kernel(inline="always")
-def deposit_linear(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc):
+def deposit_linear(A, amount, px, py, g, bc):
     """Cloud-in-cell deposition (Hockney & Eastwood 1988): weights ``1 - t, t`` to the two
     nearest centres, ``t = (x - x_i)/dx``, tensor product in 2D."""
-    i0, i1, u0, u1 = _linear_weights(cell_coordinate(px, x0, inv_dx, nx), nx, bc[0], bc[1])
-    if inv_dy == 0.0:
+    gx, gy = g.gx, g.gy
+    i0, i1, u0, u1 = _linear_weights(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx, bc[0], bc[1])
+    if g.inv_dy == 0.0:
         _add(A, gy, gx + i0, amount, u0)
         _add(A, gy, gx + i1, amount, u1)
         return
-    j0, j1, v0, v1 = _linear_weights(cell_coordinate(py, y0, inv_dy, ny), ny, bc[2], bc[3])
+    sy = cell_coordinate(py, g.y0, g.inv_dy, g.ny)
+    j0, j1, v0, v1 = _linear_weights(sy, g.ny, bc[2], bc[3])
     _add(A, gy + j0, gx + i0, amount, v0 * u0)
     _add(A, gy + j0, gx + i1, amount, v0 * u1)
     _add(A, gy + j1, gx + i0, amount, v1 * u0)
@@ -188,14 +190,15 @@ def deposit_linear(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc
 
 
 @kernel(inline="always")
-def deposit_quadratic(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc):
+def deposit_quadratic(A, amount, px, py, g, bc):
     """Triangular-shaped-cloud deposition (Hockney & Eastwood 1988): three cells per axis."""
-    ci, wi = _quadratic_weights(cell_coordinate(px, x0, inv_dx, nx), nx, bc[0], bc[1])
-    if inv_dy == 0.0:
+    gx, gy = g.gx, g.gy
+    ci, wi = _quadratic_weights(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx, bc[0], bc[1])
+    if g.inv_dy == 0.0:
         for b in range(3):
             _add(A, gy, gx + ci[b], amount, wi[b])
         return
-    cj, wj = _quadratic_weights(cell_coordinate(py, y0, inv_dy, ny), ny, bc[2], bc[3])
+    cj, wj = _quadratic_weights(cell_coordinate(py, g.y0, g.inv_dy, g.ny), g.ny, bc[2], bc[3])
     for a in range(3):
         row = gy + cj[a]
         for b in range(3):
@@ -217,14 +220,16 @@ def _epanechnikov_row(A, row, amount, weight, s, h, n, g, low, high):
 
 
 @kernel(inline="always")
-def deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy):
-    """Compact Epanechnikov cloud of half-widths ``hx``, ``hy`` (cells): cell weights are
+def deposit_epanechnikov(A, amount, px, py, g, bc, h):
+    """Compact Epanechnikov cloud of half-widths ``h = (hx, hy)`` (cells): cell weights are
     differences of ``epanechnikov_cdf``, tensor product in 2D."""
-    sx = cell_coordinate(px, x0, inv_dx, nx)
-    if inv_dy == 0.0:
+    hx, hy = h
+    gx, gy, nx, ny = g.gx, g.gy, g.nx, g.ny
+    sx = cell_coordinate(px, g.x0, g.inv_dx, nx)
+    if g.inv_dy == 0.0:
         _epanechnikov_row(A, gy, amount, 1.0, sx, hx, nx, gx, bc[0], bc[1])
         return
-    sy = cell_coordinate(py, y0, inv_dy, ny)
+    sy = cell_coordinate(py, g.y0, g.inv_dy, ny)
     m = int(math.floor(sy - hy))
     m_end = int(math.floor(sy + hy))
     G_low = epanechnikov_cdf(m - sy, hy)
@@ -237,18 +242,20 @@ def deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, 
 
 
 @kernel(inline="always")
-def deposit_parcel(kind, A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy):
+def deposit_parcel(kind, A, amount, px, py, g, bc, h):
     """Deposit one parcel's ``amount`` (a tuple, one value per component of ``A``) by
-    ``DEPOSITIONS`` code ``kind`` (the same for every parcel of a step: a predicted branch);
-    ``hx``, ``hy`` are read by ``epanechnikov`` only."""
-    if kind == 0:
-        deposit_nearest(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
-    elif kind == 1:
-        deposit_linear(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
-    elif kind == 2:
-        deposit_quadratic(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc)
+    ``coupling.models.DEPOSITION`` code ``kind`` (the same for every parcel of a step: a
+    predicted branch); ``g`` the grid bundle, ``bc`` the side codes, ``h = (hx, hy)`` read by
+    ``epanechnikov`` only. The one dispatch of the family: ``deposit`` and the parcel step
+    both come here."""
+    if kind == DEPOSIT_NEAREST:
+        deposit_nearest(A, amount, px, py, g, bc)
+    elif kind == DEPOSIT_LINEAR:
+        deposit_linear(A, amount, px, py, g, bc)
+    elif kind == DEPOSIT_QUADRATIC:
+        deposit_quadratic(A, amount, px, py, g, bc)
     else:
-        deposit_epanechnikov(A, amount, px, py, x0, y0, inv_dx, inv_dy, gx, gy, nx, ny, bc, hx, hy)
+        deposit_epanechnikov(A, amount, px, py, g, bc, h)
 
 
 @kernel
@@ -257,49 +264,23 @@ def deposit(
     amounts: np.ndarray,
     px: np.ndarray,
     py: np.ndarray,
-    x0: float,
-    y0: float,
-    inv_dx: float,
-    inv_dy: float,
-    gx: int,
-    gy: int,
-    nx: int,
-    ny: int,
+    g: Geometry,
     bc: np.ndarray,
     kind: int,
-    hx: float,
-    hy: float,
+    h: tuple[float, float],
 ) -> None:
-    """``A += sum_p amounts[p] w(px[p], py[p])`` by ``DEPOSITIONS`` code ``kind``.
+    """``A += sum_p amounts[p] w(px[p], py[p])`` by ``DEPOSITION`` code ``kind``.
 
     ``A`` is a ghosted 2D array ``(rows, cols)`` (only interior cells are written); positions
-    in m (``py`` ignored in 1D but of the length of ``px``); ``bc`` the four boundary codes
-    ``(x_low, x_high, y_low, y_high)`` (``boundary_codes``); ``hx``, ``hy`` the Epanechnikov
-    half-widths in cells (ignored by the other kernels). Serial over parcels, in order, so the
-    result is reproducible bit for bit. Asserts that every parcel is inside the domain.
+    in m (``py`` ignored in 1D but of the length of ``px``); ``g`` the grid bundle; ``bc`` the
+    four boundary codes ``(x_low, x_high, y_low, y_high)`` (``boundary_codes``); ``h = (hx,
+    hy)`` the Epanechnikov half-widths in cells (ignored by the other kernels). Serial over
+    parcels, in order, so the result is reproducible bit for bit. Asserts that every parcel is
+    inside the domain.
     """
-    tol = OUTSIDE_TOLERANCE
-    assert kind != 3 or (hx > 0.0 and hy > 0.0), "Epanechnikov bandwidth must be positive"
-    for p in range(px.shape[0]):
-        sx = (px[p] - x0) * inv_dx
-        assert -tol <= sx <= nx + tol, "parcel outside the domain in x"
-        if inv_dy != 0.0:
-            sy = (py[p] - y0) * inv_dy
-            assert -tol <= sy <= ny + tol, "parcel outside the domain in y"
+    positive = h[0] > 0.0 and h[1] > 0.0
+    assert kind != DEPOSIT_EPANECHNIKOV or positive, "Epanechnikov bandwidth must be positive"
+    assert_inside(px, py, g)
     A = A.reshape((1, A.shape[0], A.shape[1]))  # one component: the per-parcel layout
-    if kind == 0:
-        for p in range(px.shape[0]):
-            deposit_nearest(A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy, nx,
-                            ny, bc)  # fmt: skip
-    elif kind == 1:
-        for p in range(px.shape[0]):
-            deposit_linear(A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy, nx,
-                           ny, bc)  # fmt: skip
-    elif kind == 2:
-        for p in range(px.shape[0]):
-            deposit_quadratic(A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy, nx,
-                              ny, bc)  # fmt: skip
-    else:
-        for p in range(px.shape[0]):
-            deposit_epanechnikov(A, (amounts[p],), px[p], py[p], x0, y0, inv_dx, inv_dy, gx, gy,
-                                 nx, ny, bc, hx, hy)  # fmt: skip
+    for p in range(px.shape[0]):
+        deposit_parcel(kind, A, (amounts[p],), px[p], py[p], g, bc, h)

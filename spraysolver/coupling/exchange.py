@@ -7,7 +7,7 @@ Two operators (Crowe, Sharma & Stock 1977, particle-source-in-cell):
   deposition, motion) and, with two-way coupling, the gas change ``U += S h`` by the
   deposited source rates ``S`` (the gas receives exactly what the parcels lose).
 
-Splittings (``SPLITTINGS``):
+Splittings (``coupling.models.SPLITTING``):
 
 * ``strang``: ``G(h/2) P(h) G(h/2)`` (Strang 1968). ``P`` itself is second order: each parcel
   samples the gas at the step's midpoint, estimated as ``U + S_prev h/2`` with the source
@@ -31,15 +31,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from spraysolver.coupling.deposition import DEPOSITIONS, bandwidth_cells, boundary_codes
-from spraysolver.coupling.interpolation import INTERPOLATIONS, grid_arguments
+from spraysolver.coupling.deposition import bandwidth_cells, boundary_codes
+from spraysolver.coupling.models import DEPOSITION, INTERPOLATION, SPLITTING
 from spraysolver.coupling.parcel_step import parcel_step_kernel
 from spraysolver.gas.solver import Gas
 from spraysolver.gas.thermo import NVAR
 from spraysolver.spray.spray import Spray
-
-SPLITTINGS = ("strang", "lie")
-"""Operator splittings by case-file name (module docstring)."""
 
 
 class Coupler:
@@ -56,17 +53,19 @@ class Coupler:
         splitting: str = "strang",
         two_way: bool = True,
     ) -> None:
-        if interpolation not in INTERPOLATIONS or deposition not in DEPOSITIONS:
-            raise ValueError(f"unknown interpolation {interpolation!r}/deposition {deposition!r}")
-        if splitting not in SPLITTINGS:
-            raise ValueError(f"splitting {splitting!r}: allowed are {', '.join(SPLITTINGS)}")
+        for registry, name in (
+            (INTERPOLATION, interpolation),
+            (DEPOSITION, deposition),
+            (SPLITTING, splitting),
+        ):
+            registry.code(name)  # ValueError naming the allowed values
         grid = gas.grid
         self.gas = gas
         self.splitting = splitting
         self.two_way = two_way
         self._schemes = (interpolation, deposition)
         self._kernel = None
-        self._grid = grid_arguments(grid)
+        self._grid = grid.geometry
         self._bc = boundary_codes(gas_kinds)
         self._h = bandwidth_cells(bandwidth, bandwidth_unit, grid.dx, grid.dy)
         self.source = grid.field(NVAR)
@@ -103,10 +102,11 @@ class Coupler:
         p = spray.parcels
         if self._kernel is None:  # bound at the first step: the model codes are the spray's
             self._kernel = parcel_step_kernel(*self._schemes, spray.codes)
+        parcels = (p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status)
+        droplet = (spray.fuel_params, spray.carrier_params, spray.model_params)
         self.lifetime = self._kernel(
-            W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), *self._grid, self._bc,
-            *self._h, p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status, dt, spray.fuel_params,
-            spray.carrier_params, spray.d2_rate, midpoint, self.lifetime_floor,
+            W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), self._grid, self._bc, self._h,
+            parcels, dt, droplet, midpoint, self.lifetime_floor,
         )  # fmt: skip
         if self.two_way:
             np.multiply(S, dt, out=self._U_mid)

@@ -23,10 +23,12 @@ from functools import cache
 
 import numpy as np
 
-from spraysolver.gas.reconstruction import LIMITERS, limited_slope
-from spraysolver.gas.riemann import FLUXES, numerical_flux
+from spraysolver.gas.models import FLUX, RECONSTRUCTION, TRANSPORT, TRANSPORT_INVISCID
+from spraysolver.gas.reconstruction import limited_slope
+from spraysolver.gas.riemann import numerical_flux
 from spraysolver.gas.thermo import mixture_gamma, mixture_gamma_h
-from spraysolver.gas.transport import TRANSPORT, diffusive_flux
+from spraysolver.gas.transport import diffusive_flux
+from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
 
 
@@ -76,9 +78,9 @@ def _face_row(W, axis, j, i0, n_faces, thermo, out, limiter, flux, transport, la
         YL, YR = _face_values(y0[f], y1[f], y2[f], y3[f], limiter)
         gL, hL = mixture_gamma_h(YL, thermo)
         gR, hR = mixture_gamma_h(YR, thermo)
-        F = numerical_flux(flux, rL, unL, utL, pL, YL, gL, hL, rR, unR, utR, pR, YR, gR, hR)
+        F = numerical_flux(flux, (rL, unL, utL, pL, YL, gL, hL), (rR, unR, utR, pR, YR, gR, hR))
         f_mass[f] = F[0]
-        if transport == 0:
+        if transport == TRANSPORT_INVISCID:
             f_un[f] = F[1]
             f_ut[f] = F[2]
             f_energy[f] = F[3]
@@ -86,10 +88,9 @@ def _face_row(W, axis, j, i0, n_faces, thermo, out, limiter, flux, transport, la
         else:
             dun_dt = ((nLp[f] - nLm[f]) + (nRp[f] - nRm[f])) * quarter_inv_dt
             dut_dt = ((tLp[f] - tLm[f]) + (tRp[f] - tRm[f])) * quarter_inv_dt
-            D = diffusive_flux(
-                r1[f], n1[f], t1[f], p1[f], y1[f], r2[f], n2[f], t2[f], p2[f], y2[f],
-                dun_dt, dut_dt, inv_dn, thermo, fuel, carrier,
-            )  # fmt: skip
+            cell_L = (r1[f], n1[f], t1[f], p1[f], y1[f])
+            cell_R = (r2[f], n2[f], t2[f], p2[f], y2[f])
+            D = diffusive_flux(cell_L, cell_R, dun_dt, dut_dt, inv_dn, thermo, fuel, carrier)
             f_un[f] = F[1] + D[0]
             f_ut[f] = F[2] + D[1]
             f_energy[f] = F[3] + D[2]
@@ -98,32 +99,32 @@ def _face_row(W, axis, j, i0, n_faces, thermo, out, limiter, flux, transport, la
 
 @cache
 def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
-    """The compiled Runge-Kutta stage for one reconstruction (``LIMITERS``), flux (``FLUXES``)
-    and gas transport (``transport.TRANSPORT``: the inviscid kernel compiles no diffusive
-    code).
+    """The compiled Runge-Kutta stage for one reconstruction, flux and gas transport
+    (registries ``RECONSTRUCTION``, ``FLUX``, ``TRANSPORT`` of ``gas.models``: the inviscid
+    kernel compiles no diffusive code).
 
     Each pair gets its own kernel, built on first use and cached on disk. The model codes
     are closure constants (plain integers, so the on-disk cache recognises the kernel in a
     new process), the model branches fold away at compile time and nothing is dispatched
     inside the face loop, which is what lets LLVM vectorise it (see ``spraysolver.jit``).
     """
-    limiter = LIMITERS[reconstruction]
-    flux_code = FLUXES[flux]
-    transport_code = TRANSPORT[transport]
+    limiter = RECONSTRUCTION.code(reconstruction)
+    flux_code = FLUX.code(flux)
+    transport_code = TRANSPORT.code(transport)
 
     @kernel
-    def advance_stage(
-        W, U, U0, S, a, b, dt, inv_dx, inv_dy, thermo, gx, gy, nx, ny, bufs, fuel, carrier
-    ):
+    def advance_stage(W, U, U0, S, a, b, dt, g, thermo, bufs, fuel, carrier):
         """One SSP-RK stage in the interior: ``U <- a U0 + b (U + dt L(U))``, with
         ``L = S - (F_{i+1/2} - F_{i-1/2})/dx - (G_{j+1/2} - G_{j-1/2})/dy``.
 
         ``W`` holds the primitives of ``U`` with filled ghost cells (``U`` itself is only
-        read at the cell being updated, so updating in place is safe). ``inv_dy = 0`` means
-        1D: no y faces. ``bufs`` is scratch of shape ``(3, 5, nx + 1)``: the x faces of the
-        current row and a ring of two y-face rows. ``fuel``, ``carrier``: the property
-        arrays of the laminar fluxes (``Fuel.params``, ``Carrier.params``; unused inviscid).
+        read at the cell being updated, so updating in place is safe). ``g`` is the grid
+        bundle (``Grid.geometry``; ``inv_dy = 0`` means 1D: no y faces). ``bufs`` is scratch
+        of shape ``(3, 5, nx + 1)``: the x faces of the current row and a ring of two y-face
+        rows. ``fuel``, ``carrier``: the property arrays of the laminar fluxes
+        (``Fuel.params``, ``Carrier.params``; unused inviscid).
         """
+        inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
         two_d = inv_dy != 0.0
         dj = 1 if two_d else 0
         xf = bufs[0]
@@ -139,9 +140,7 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
             if jc < 0:
                 continue
             j = gy + jc
-            _face_row(
-                W, 0, j, gx, nx + 1, thermo, xf, limiter, flux_code, transport_code, x_lam
-            )
+            _face_row(W, 0, j, gx, nx + 1, thermo, xf, limiter, flux_code, transport_code, x_lam)
             y_lo, y_hi = bufs[1 + (r - 1) % 2], bufs[1 + r % 2]
             for k in range(5):
                 x_flux, y_low, y_high = xf[k], y_lo[k], y_hi[k]
@@ -180,22 +179,14 @@ def _stencil_rows(A, j, dj, di, i0):
 
 
 @kernel
-def max_signal_rate(
-    U: np.ndarray,
-    thermo: np.ndarray,
-    inv_dx: float,
-    inv_dy: float,
-    gx: int,
-    gy: int,
-    nx: int,
-    ny: int,
-) -> float:
+def max_signal_rate(U: np.ndarray, thermo: np.ndarray, g: Geometry) -> float:
     """max over cells of ``(|u| + c)/dx + (|v| + c)/dy`` (s-1), from the conservative state
-    ``U``; pass ``inv_dy = 0`` in 1D. NaN if any cell is non-finite or has ``rho <= 0`` or
-    ``p <= 0``.
+    ``U`` on the grid ``g`` (``inv_dy = 0`` in 1D). NaN if any cell is non-finite or has
+    ``rho <= 0`` or ``p <= 0``.
 
     The explicit step of the unsplit scheme is stable for ``dt * rate <= CFL <= 1``.
     """
+    inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
     rate = 0.0
     for j in range(gy, gy + ny):
         for i in range(gx, gx + nx):

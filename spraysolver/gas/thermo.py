@@ -23,10 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spraysolver.gas.models import R_UNIVERSAL
 from spraysolver.jit import kernel
-
-R_UNIVERSAL = 8.314462618
-"""Molar gas constant (J mol-1 K-1), CODATA 2018 exact value."""
 
 RHO, MOM_X, MOM_Y, ENERGY, RHO_Y = 0, 1, 2, 3, 4
 NVAR = 5

@@ -36,21 +36,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
 from spraysolver.spray.fuels import film_properties
 
-TRANSPORT = {"inviscid": 0, "laminar": 1}
-"""Case-file name of each gas transport model and its code."""
-
 
 @kernel(inline="always")
-def diffusive_flux(
-    rL, unL, utL, pL, YL, rR, unR, utR, pR, YR, dun_dt, dut_dt, inv_dn, thermo, fuel, carrier
-):
+def diffusive_flux(L, R, dun_dt, dut_dt, inv_dn, thermo, fuel, carrier):
     """``(f_un, f_ut, f_energy, f_vapour)``: the diffusive flux through a face between cells
-    L and R (primitives ``rho, u_n, u_t, p, Y``) at distance ``1/inv_dn`` (m), with the
+    L and R (primitive tuples ``(rho, u_n, u_t, p, Y)``) at distance ``1/inv_dn`` (m), with the
     tangential derivatives ``dun_dt``, ``dut_dt`` (s-1) of the normal and tangential
     velocity at the face (0 in 1D); sign: to be added to the Euler flux."""
+    rL, unL, utL, pL, YL = L
+    rR, unR, utR, pR, YR = R
     R_c, cv_c, R_v, cv_v = thermo[0], thermo[1], thermo[2], thermo[3]
     T_L = pL / (rL * ((1.0 - YL) * R_c + YL * R_v))
     T_R = pR / (rR * ((1.0 - YR) * R_c + YR * R_v))
@@ -75,15 +73,12 @@ def max_diffusive_rate(
     thermo: np.ndarray,
     fuel: np.ndarray,
     carrier: np.ndarray,
-    inv_dx: float,
-    inv_dy: float,
-    gx: int,
-    gy: int,
-    nx: int,
-    ny: int,
+    g: Geometry,
 ) -> float:
     """max over cells of ``2 nu_max (1/dx^2 + 1/dy^2)`` (s-1), ``nu_max = max(4/3 mu, k/cv,
-    rho D) / rho`` at the cell's ``T``, ``Y`` (primitives ``W``); ``inv_dy = 0`` in 1D."""
+    rho D) / rho`` at the cell's ``T``, ``Y`` (primitives ``W``) on the grid ``g``
+    (``inv_dy = 0`` in 1D)."""
+    inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
     R_c, cv_c, R_v, cv_v = thermo[0], thermo[1], thermo[2], thermo[3]
     geometry = 2.0 * (inv_dx * inv_dx + inv_dy * inv_dy)
     rate = 0.0
