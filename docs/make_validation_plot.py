@@ -1,6 +1,6 @@
 """Draw ``docs/images/validation-d2.png``: the single-droplet d^2(t) of the product's droplet
 model against the experimental data in ``tests/data`` (the runs of
-``tests/test_validation_experiments.py``, which also holds the figures' sources).
+``tests/verification/test_validation_experiments.py``, which also holds the figures' sources).
 
     python docs/make_validation_plot.py
 """

@@ -31,7 +31,7 @@ BENCH_WORKLOADS_HELP = """workloads:
             the ratio to its plain-NumPy version
   startup   wall time of a small `spraysolver run` (sod-shock-tube) in a fresh interpreter"""
 """The workloads of ``spraysolver.bench.workloads.WORKLOADS`` for ``bench --help`` (written
-out here so that the command line does not import the benchmarks; ``tests/test_package.py``
+out here so that the command line does not import the benchmarks; ``tests/system/test_package.py``
 checks that every workload is named)."""
 
 

@@ -30,7 +30,7 @@ ch. 11; the argument reductions are those of Cody & Waite 1980):
 * ``pow(x, y) = exp(y log x)`` for ``x >= 0``: relative error about ``(1 + |y ln x|)``
   ulp (about 1e-15 for the correlation exponents used here).
 
-Accuracy (``tests/test_vecmath.py``): ``exp``, ``expm1``, ``log``, ``log1p`` within 2 ulp
+Accuracy (``tests/unit/test_vecmath.py``): ``exp``, ``expm1``, ``log``, ``log1p`` within 2 ulp
 of the C library over their whole ranges, special values (``0, inf, nan``, subnormal
 arguments) as IEEE 754 prescribes, apart from the flush of subnormal ``exp`` results.
 Every operation is an IEEE operation in a fixed order (no ``fastmath``), so a value is

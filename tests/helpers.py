@@ -15,7 +15,11 @@ from spraysolver.case.load import load_case, validate_case
 from spraysolver.simulation import Simulation
 
 REPO = Path(__file__).resolve().parents[1]
+"""The repository root."""
 CASES = REPO / "cases"
+"""The shipped example cases."""
+DATA = Path(__file__).resolve().parent / "data"
+"""Published data the validation tests compare with (sources in each file)."""
 
 
 def case_from_dict(raw: dict):

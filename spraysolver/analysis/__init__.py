@@ -4,7 +4,7 @@
 
 These modules read the netCDF files only (xarray, numpy, scipy, matplotlib) and import
 nothing else from spraysolver: the file format is the interface, and using only the files
-proves that they are self-describing (``tests/test_convergence_analysis.py`` and
-``tests/test_postprocess.py`` check the imports).
+proves that they are self-describing (``tests/unit/test_convergence_analysis.py`` and
+``tests/system/test_postprocess.py`` check the imports).
 ``postprocess/*.py`` are command-line front ends over them.
 """

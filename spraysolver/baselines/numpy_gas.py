@@ -5,7 +5,7 @@ What it is
     ``spraysolver.gas.solver.Gas``: no numba, no spraysolver kernels, no Python loop over
     cells. Every operation acts on slices of the ghosted arrays, branches are ``np.where``
     selections, and the arithmetic of each cell and face is written in the same order as the
-    numba kernels, so both codes agree to round-off (``tests/test_numpy_baseline.py``).
+    numba kernels, so both codes agree to round-off (``tests/unit/test_numpy_baseline.py``).
 
 Why it exists
     ``spraysolver bench gas`` reports the speed-up of the numba solver over what a competent

@@ -45,7 +45,7 @@ The scheme (all of it as in ``spraysolver.coupling`` and ``spraysolver.spray.dro
     4. Move: ``x += (u_n + u_{n+1}) dt / 2``, likewise ``y``; fully evaporated parcels are
        marked ``DEAD``. Only ``ALIVE`` parcels with ``d > 0`` are advanced.
 
-Results agree with the numba kernel to round-off (``tests/test_numpy_parcels_baseline.py``):
+Results agree with the numba kernel to round-off (``tests/unit/test_numpy_parcels_baseline.py``):
 the formulas and their operation order are the same; what differs is NumPy's own
 ``power``/``exp``/``log`` implementations (which may be SIMD versions a few ulp from libm)
 and the summation order of the scatter (per block and corner rather than per parcel).

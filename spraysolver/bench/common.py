@@ -30,7 +30,7 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 SIDES = ("x_low", "x_high", "y_low", "y_high")
 BENCH_CASES = Path(spraysolver.__file__).resolve().parent / "bench_cases"
 """The example cases the benchmarks run, shipped with the package (package data): copies of
-``cases/sod-shock-tube`` and ``cases/spray-jet-2d`` (``tests/test_package.py`` checks that
+``cases/sod-shock-tube`` and ``cases/spray-jet-2d`` (``tests/system/test_package.py`` checks that
 they are the same files)."""
 
 

@@ -4,7 +4,7 @@ No test here asserts a speed: CI machines are slow and noisy. The workloads run 
 sizes through their keyword arguments. The one numerical check matters: the ratio numba /
 numpy that ``bench gas`` reports only means something if both codes advance the same
 initial state with the same scheme and time step, so their states after the same steps
-must agree to round-off (the tolerance argument is in ``tests/test_numpy_baseline.py``).
+must agree to round-off (the tolerance argument is in ``tests/unit/test_numpy_baseline.py``).
 """
 
 from __future__ import annotations

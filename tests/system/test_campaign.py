@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from helpers import CASES
 
 from spraysolver import cli
 from spraysolver.campaign import metrics
@@ -22,7 +23,7 @@ from spraysolver.campaign.jobs import JobResult, jobs_of
 from spraysolver.campaign.runner import run_campaign
 from spraysolver.campaign.schema import load_campaign
 
-CASE = Path(__file__).resolve().parents[1] / "cases" / "evaporating-cloud-1d"
+CASE = CASES / "evaporating-cloud-1d"
 
 CAMPAIGN = f"""\
 description = "tiny test campaign"

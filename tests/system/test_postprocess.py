@@ -10,10 +10,10 @@ import matplotlib.image
 import numpy as np
 import pytest
 import xarray as xr
+from helpers import REPO
 
 from spraysolver.cli import main as spraysolver_main
 
-REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "postprocess" / "plot_fields.py"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

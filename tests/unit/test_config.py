@@ -10,6 +10,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from helpers import REPO
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -19,7 +20,7 @@ from spraysolver.case.load import apply_overrides, load_case, parse_override, va
 from spraysolver.case.schema import CASE_FILE, Case, Mesh
 from spraysolver.simulation import Simulation
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 SHIPPED = sorted((ROOT / "cases").glob(f"*/{CASE_FILE}"))
 
 UNIFORM_1D = {

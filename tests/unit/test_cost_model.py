@@ -7,16 +7,15 @@ run checks that ``run.json`` records the work it did.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import CASES
 
 from spraysolver import cli
 from spraysolver.campaign import cost
 from spraysolver.campaign.plan import fit_spread
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
 TRUE = np.array([2e-4, 4e-7, 3e-7])  # s per step, per cell-step, per parcel-step
 
 

@@ -15,17 +15,17 @@ spread order on each side of the boundary between the two regimes of
 from __future__ import annotations
 
 import tomllib
-from pathlib import Path
 
 import pytest
 import tomli_w
 import xarray as xr
+from helpers import CASES
 
 from spraysolver.analysis import convergence
 from spraysolver.campaign.runner import run_campaign
 from spraysolver.campaign.schema import load_campaign
 
-STUDY = Path(__file__).resolve().parents[1] / "cases" / "campaigns" / "evaporating-cloud-1d"
+STUDY = CASES / "campaigns" / "evaporating-cloud-1d"
 
 
 def reduced_study() -> dict:

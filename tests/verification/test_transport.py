@@ -5,7 +5,7 @@ Each exact-solution test runs a small-amplitude sinusoid of wavenumber ``k`` in 
 meshes and measures the Fourier amplitude of the mode ``k`` (a projection, which removes the
 quadratic terms of the finite amplitude: they feed the modes 0 and 2k). The exact
 amplitudes come from the linearised equations with the product's mixture properties at the
-base state (the properties themselves are tested in ``tests/test_fuels.py``):
+base state (the properties themselves are tested in ``tests/unit/test_fuels.py``):
 
 * shear wave ``v = A sin(kx)``: ``A exp(-nu k^2 t)``, ``nu = mu/rho`` (decoupled exactly);
 * vapour diffusion ``Y = Y0 + eps sin(kx)`` at uniform T, p: ``eps exp(-D k^2 t)``,

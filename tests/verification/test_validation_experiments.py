@@ -21,17 +21,15 @@ the models that moves the agreement fails here and must be reported again.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from helpers import DATA
 
 from spraysolver.gas.thermo import R_UNIVERSAL
 from spraysolver.spray.droplet import advance_droplets, resolve_models
 from spraysolver.spray.fuels import AIR, FUELS, Carrier
 from spraysolver.spray.models import droplet_parameters
 
-DATA = Path(__file__).parent / "data"
 WINDOW = (0.25, 0.75)
 """Range of (d/d0)^2 over which K is fitted: past the initial heating, before the data end
 (Nomura); the FDS sets, sampled every 5 s, use ``WIDE`` (4 of the 6 n-heptane points)."""
