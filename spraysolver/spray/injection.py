@@ -28,8 +28,13 @@ Unit samplers (:data:`spraysolver.spray.models.SAMPLING`) give points in ``[0, 1
 mapped by inverse CDFs (monotone, so stratification carries over to each variable):
 
 - ``random``: ``Generator.random``;
-- ``stratified``: Latin hypercube, one uniform per stratum in every dimension: for ``N``
-  points, ``u_ij = (pi_j(i) + U_ij) / N`` with independent random permutations ``pi_j``;
+- ``latin-hypercube``: one uniform per stratum in every dimension separately: for ``N``
+  points, ``u_ij = (pi_j(i) + U_ij) / N`` with independent random permutations ``pi_j``. It
+  stratifies each marginal only: in 2D the points in a mesh cell are as noisy as random ones;
+- ``stratified``: jittered stratification of the *position* dimensions jointly, so that what
+  a mesh cell receives is stratified (:func:`stratum_rows`), and the remaining
+  dimensions (size, ...) as a Latin hypercube. With one position dimension, or none (the
+  size and angle of a nozzle's parcels), it is the Latin hypercube itself;
 - ``sobol``: ``scipy.stats.qmc.Sobol`` (Owen-scrambled, scrambling seeded from the stream).
   Its balance properties are exact for the first ``2^m`` points; other ``N`` use the first ``N``
   points of the sequence (still low-discrepancy; scipy's power-of-2 warning is silenced).
@@ -373,8 +378,19 @@ class UnitSampler:
     """Points of ``[0, 1)^dims`` drawn in sequence: ``draw(n)`` continues where the last
     draw stopped, so a sequence drawn in chunks equals the sequence drawn at once.
 
-    ``total`` (the number of points ever drawn) is required by ``stratified`` and by
-    ``lattice`` with ``centred_first``.
+    ``total`` (the number of points ever drawn) is required by ``stratified``,
+    ``latin-hypercube`` and by ``lattice`` with ``centred_first``.
+
+    ``positions``: how many leading dimensions ``_place`` maps to x (and y). With two,
+    ``stratified`` splits the unit square of ``(u_0, u_1)`` into ``N = total`` strata of
+    probability exactly ``1/N`` (rows of :func:`stratum_rows`, row ``r`` spanning
+    ``[c_r, c_r+1) / N`` in ``u_1`` and cut evenly in ``u_0`` into its ``n_r = c_r+1 - c_r``
+    strata), draws one point uniformly in each and visits the strata in the order of a
+    random permutation (for an injector, its release order); the other dimensions are a
+    Latin hypercube. Point and cone injectors pass 0 (their dimensions are size and angle)
+    and 1D sources pass 1: ``stratified`` is then the Latin hypercube, drawing the same
+    random numbers. ``aspect``: height / width of the region the two positions map to, so
+    that the strata are about square there.
     """
 
     def __init__(
@@ -384,17 +400,28 @@ class UnitSampler:
         rng: np.random.Generator,
         total: int | None = None,
         centred_first: bool = False,
+        positions: int = 0,
+        aspect: float = 1.0,
     ) -> None:
         SAMPLING.code(method)  # ValueError naming the allowed values
+        if not 0 <= positions <= min(dims, 2):
+            raise ValueError(f"need 0 <= positions <= min(dims, 2), got {positions}")
         self.method, self.dims, self.rng, self.total = method, int(dims), rng, total
         self.centred_first = centred_first
         self.drawn = 0
-        if method == "stratified" or (method == "lattice" and centred_first):
+        latin = method in ("stratified", "latin-hypercube")
+        if latin or (method == "lattice" and centred_first):
             if total is None or total < 1:
                 raise ValueError(f"sampling {method!r} needs the total number of points")
-        if method == "stratified":
+        self._rows = None
+        if latin:
+            # one permutation per Latin-hypercube dimension, drawn in order after the strata's
+            joint = method == "stratified" and positions == 2
+            if joint:
+                self._rows = stratum_rows(total, aspect)
             dtype = np.int32 if total < 2**31 else np.int64
-            self._perm = np.stack([rng.permutation(total).astype(dtype) for _ in range(dims)])
+            count = dims - 1 if joint else dims
+            self._perm = np.stack([rng.permutation(total).astype(dtype) for _ in range(count)])
         elif method == "sobol":
             self._sobol = _sobol(dims, rng)
         elif method == "lattice":
@@ -410,10 +437,13 @@ class UnitSampler:
             return np.empty((0, self.dims))
         if self.method == "random":
             return self.rng.random((n, self.dims))
-        if self.method == "stratified":
+        if self.method in ("stratified", "latin-hypercube"):
             jitter = self.rng.random((n, self.dims))
-            # (N - 1 + U) / N can round to 1.0: keep the points in [0, 1)
-            return np.minimum((self._perm[:, i0 : i0 + n].T + jitter) / self.total, _BELOW_ONE)
+            perm = self._perm[:, i0 : i0 + n].T
+            if self._rows is None:
+                return _latin(perm, jitter, self.total)
+            square = _jittered(perm[:, 0], jitter[:, :2], self._rows, self.total)
+            return np.hstack([square, _latin(perm[:, 1:], jitter[:, 2:], self.total)])
         if self.method == "sobol":
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message=".*balance properties.*")
@@ -423,6 +453,34 @@ class UnitSampler:
         if not self.centred_first:
             return kron
         return np.hstack([(i + 0.5) / self.total, kron])
+
+
+def stratum_rows(total: int, aspect: float = 1.0) -> np.ndarray:
+    """Row starts ``c_r = floor(r N / k)``, ``r = 0 ... k``, of ``N = total`` equal-probability
+    strata of the unit square: ``k = round(sqrt(N aspect))`` rows (clipped to ``[1, N]``), row
+    ``r`` holding ``n_r = c_r+1 - c_r`` strata (``floor(N/k)`` or ``ceil(N/k)``, summing to
+    ``N``). A stratum of row ``r`` is ``1/n_r`` wide and ``n_r / N`` high: probability ``1/N``,
+    about square when the square maps to a region ``aspect`` times as high as wide."""
+    k = min(max(round(math.sqrt(total * aspect)), 1), total)
+    return np.arange(k + 1, dtype=np.int64) * total // k
+
+
+def _latin(perm: np.ndarray, jitter: np.ndarray, total: int) -> np.ndarray:
+    """Latin-hypercube points ``(pi_j(i) + U_ij) / N``."""
+    # (N - 1 + U) / N can round to 1.0: keep the points in [0, 1)
+    return np.minimum((perm + jitter) / total, _BELOW_ONE)
+
+
+def _jittered(
+    strata: np.ndarray, jitter: np.ndarray, rows: np.ndarray, total: int
+) -> np.ndarray:
+    """One point in each of ``strata`` (indices into the strata of :func:`stratum_rows`, row
+    by row): stratum ``c_r + j`` gives ``((j + U_0) / n_r, (c_r + n_r U_1) / N)``."""
+    r = np.searchsorted(rows, strata, side="right") - 1
+    start, width = rows[r], rows[r + 1] - rows[r]
+    x = (strata - start + jitter[:, 0]) / width
+    y = (start + width * jitter[:, 1]) / total
+    return np.minimum(np.stack([x, y], axis=1), _BELOW_ONE)
 
 
 def _sobol(dims: int, rng: np.random.Generator) -> qmc.Sobol:
@@ -632,11 +690,16 @@ class InitialCloud:
     ) -> ParcelBatch:
         """``round_parcels(n_parcels)`` parcels of mass ``mass / N_int`` each.
 
-        Unit dimensions: ``(x, d)`` in 1D, ``(x, y, d)`` in 2D, mapped by inverse CDFs.
+        Unit dimensions: ``(x, d)`` in 1D, ``(x, y, d)`` in 2D, mapped by inverse CDFs; in 2D
+        ``stratified`` stratifies ``(x, y)`` jointly (:class:`UnitSampler`).
         """
         n = round_parcels(n_parcels)
         dims = 2 if self.dim == 1 else 3
-        pts = UnitSampler(sampling, dims, rng, total=n, centred_first=True).draw(n)
+        aspect = (self.y_range[1] - self.y_range[0]) / (self.x_range[1] - self.x_range[0])
+        sampler = UnitSampler(
+            sampling, dims, rng, total=n, centred_first=True, positions=self.dim, aspect=aspect
+        )
+        pts = sampler.draw(n)
         x, y = _place(pts, self.x_range, self.y_range, self.profile_x, self.profile_y, self.dim)
         d = self.size.sample(pts[:, -1])
         count = (self.mass / n) / droplet_mass(d, self.rho_l)
@@ -657,7 +720,9 @@ class Injector:
     the next step (the released mass never lags ``mass_flow_rate * (t - start)`` by more than
     ``m_p / 2``), and any step reaching ``start + duration`` releases the rest, whatever the
     step sequence. Parcel ``k``'s properties come from point ``k`` of one unit sequence of
-    ``dims`` dimensions (``sampling``), so they do not depend on the step sizes either.
+    ``dims`` dimensions (``sampling``), so they do not depend on the step sizes either; its
+    first ``positions`` dimensions are positions in a region ``aspect`` times as high as wide
+    (:class:`UnitSampler`).
     ``mass_flow_rate``: kg s-1 per metre of depth (2D), per m2 (1D).
     """
 
@@ -677,6 +742,8 @@ class Injector:
         rng: np.random.Generator,
         sampling: str,
         dims: int,
+        positions: int = 0,
+        aspect: float = 1.0,
     ) -> None:
         if not (mass_flow_rate > 0 and duration > 0 and rho_l > 0):
             raise ValueError("need mass_flow_rate > 0, duration > 0, rho_l > 0")
@@ -686,7 +753,9 @@ class Injector:
         self.n_int = round_parcels(n_parcels)
         self.parcel_mass = self.total_mass / self.n_int
         self.released = 0
-        self._sampler = UnitSampler(sampling, dims, rng, total=self.n_int)
+        self._sampler = UnitSampler(
+            sampling, dims, rng, total=self.n_int, positions=positions, aspect=aspect
+        )
 
     @property
     def end(self) -> float:
@@ -746,7 +815,7 @@ class ConeInjector(Injector):
     Geometry: in 2D the direction of parcel ``k`` makes the angle ``phi = half_angle (2 w - 1)``
     with ``direction`` (a planar fan, uniform in angle); in 1D only the sign of
     ``direction[0]`` counts, ``u = sign * speed * cos(phi)`` and ``v = 0``. Unit dimensions:
-    ``(d, phi)``.
+    ``(d, phi)``, no positions: ``stratified`` is a Latin hypercube of them.
     """
 
     def __init__(
@@ -790,7 +859,8 @@ class VolumeInjector(Injector):
     (x ``y_range``). A smooth profile gives a source without the kink of a point nozzle, so
     the deterministic solution can converge at the scheme's order. Every parcel starts with
     the velocity ``speed * direction`` (m s-1). Unit dimensions: ``(x, d)`` in 1D, ``(x, y,
-    d)`` in 2D, mapped by the inverse CDFs; in 1D parcels sit at ``y = (y0 + y1) / 2``.
+    d)`` in 2D, mapped by the inverse CDFs; in 1D parcels sit at ``y = (y0 + y1) / 2``. In 2D
+    ``stratified`` stratifies ``(x, y)`` jointly (:class:`UnitSampler`).
     """
 
     def __init__(
@@ -813,7 +883,10 @@ class VolumeInjector(Injector):
         self.x_range, self.y_range, self.dim = x_range, y_range, dim
         self.profile_x, self.profile_y = profile_x, profile_y
         self.velocity = (speed * unit[0], speed * unit[1])
-        super().__init__(sampling=sampling, dims=dim + 1, **schedule)  # type: ignore[arg-type]
+        aspect = (y_range[1] - y_range[0]) / (x_range[1] - x_range[0])
+        super().__init__(
+            sampling=sampling, dims=dim + 1, positions=dim, aspect=aspect, **schedule  # type: ignore[arg-type]
+        )
 
     def rate(self, x: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
         """Liquid mass released per volume and time at ``(x, y)`` (kg m-3 s-1), during the

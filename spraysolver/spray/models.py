@@ -173,11 +173,22 @@ PROFILE = Registry(
 )
 
 SAMPLING_RANDOM, SAMPLING_STRATIFIED, SAMPLING_SOBOL, SAMPLING_LATTICE = 0, 1, 2, 3
+SAMPLING_LATIN_HYPERCUBE = 4
 SAMPLING = Registry(
     "sampling",
     (
         Model("random", SAMPLING_RANDOM, "independent uniform points (Generator.random)"),
-        Model("stratified", SAMPLING_STRATIFIED, "Latin hypercube, one point per stratum"),
+        Model(
+            "stratified",
+            SAMPLING_STRATIFIED,
+            "one point in each of N equal-probability cells of the positions (x and y jointly "
+            "in 2D), the other dimensions as a Latin hypercube",
+        ),
+        Model(
+            "latin-hypercube",
+            SAMPLING_LATIN_HYPERCUBE,
+            "one point per stratum of each dimension separately (in 1D: stratified)",
+        ),
         Model("sobol", SAMPLING_SOBOL, "Owen-scrambled Sobol' sequence (scipy.stats.qmc)"),
         Model("lattice", SAMPLING_LATTICE, "centred points and the R_k Kronecker sequence"),
     ),
