@@ -24,6 +24,7 @@ from spraysolver.spray.injection import (
     TabulatedProfile,
     UnitSampler,
     VolumeInjector,
+    cloud_stream,
     injector_stream,
     mass_mean,
     mass_median,
@@ -31,6 +32,7 @@ from spraysolver.spray.injection import (
     sauter_mean,
     size_distribution,
     spray_stream,
+    stratum_rows,
 )
 from spraysolver.spray.models import SAMPLING
 
@@ -153,7 +155,7 @@ def test_stratified_sobol_lattice_beat_random():
 @pytest.mark.parametrize("method", SAMPLING.names)
 def test_samplers_are_chunk_independent_and_reproducible(method):
     def draw(seed, chunks):
-        s = UnitSampler(method, 3, spray_stream(seed, 1, 0), total=sum(chunks))
+        s = UnitSampler(method, 3, spray_stream(seed, 1, 0), total=sum(chunks), positions=2)
         return np.vstack([s.draw(c) for c in chunks])
 
     a = draw(7, [1000])
@@ -161,11 +163,92 @@ def test_samplers_are_chunk_independent_and_reproducible(method):
     assert a.shape == (1000, 3) and np.all((a >= 0) & (a < 1))
     if method != "lattice":
         assert not np.array_equal(a, draw(8, [1000]))
-    if method == "stratified":  # one point per stratum in every dimension
+    if method == "latin-hypercube":  # one point per stratum in every dimension
         for j in range(3):
             assert np.array_equal(np.sort(np.floor(a[:, j] * 1000)), np.arange(1000))
     with pytest.raises(ValueError):
         UnitSampler(method, 1, spray_stream(1, 0, 0), total=4).draw(5)
+
+
+def test_jittered_strata_hold_one_point_each():
+    """``stratified`` with two positions: the strata of ``stratum_rows`` have probability
+    exactly 1/N, each holds one point, visited in a random order; the size is a Latin
+    hypercube."""
+    n, aspect = 1003, 0.7
+    rows = stratum_rows(n, aspect)
+    widths = np.diff(rows)
+    assert rows[0] == 0 and rows[-1] == n and widths.size == round(math.sqrt(n * aspect))
+    assert widths.max() - widths.min() == 1  # 1003 strata in 26 rows of 38 or 39
+    pts = UnitSampler("stratified", 3, spray_stream(2, 1, 0), total=n, positions=2,
+                      aspect=aspect).draw(n)  # fmt: skip
+    row = np.searchsorted(rows / n, pts[:, 1], side="right") - 1  # c_r / N <= u_1 < c_r+1 / N
+    stratum = rows[row] + np.floor(pts[:, 0] * widths[row]).astype(np.int64)
+    assert np.array_equal(np.sort(stratum), np.arange(n))
+    assert not np.all(np.diff(stratum) > 0)  # the sequence visits the strata in random order
+    assert np.array_equal(np.sort(np.floor(pts[:, 2] * n)), np.arange(n))
+    # the Latin hypercube leaves many of these strata empty
+    lhs = UnitSampler("latin-hypercube", 3, spray_stream(2, 1, 0), total=n).draw(n)
+    row = np.searchsorted(rows / n, lhs[:, 1], side="right") - 1
+    lhs_stratum = rows[row] + np.floor(lhs[:, 0] * widths[row]).astype(np.int64)
+    assert np.unique(lhs_stratum).size < 0.75 * n  # ~ (1 - 1/e) n for independent points
+
+
+def test_stratified_is_the_latin_hypercube_in_1d_and_for_nozzles():
+    """Without two position dimensions ``stratified`` draws the same numbers as before the
+    joint stratification existed, i.e. as ``latin-hypercube``: bit for bit."""
+    kwargs = dict(mass=1.0, size=DISTRIBUTIONS["rr-2"], rho_l=RHO_L, x_range=(0, 1))
+    line = InitialCloud(**kwargs, profile_x=FourierProfile(1.0, cos=(0.5,)))
+    a = line.sample(777, cloud_stream(5, 0), "stratified")
+    b = line.sample(777, cloud_stream(5, 0), "latin-hypercube")
+    assert all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("x", "d", "count"))
+    for make in (lambda s: make_volume(s, dim=1), lambda s: make_injector(sampling=s)):
+        a = run(make("stratified"), [2e-5] * 60)
+        b = run(make("latin-hypercube"), [2e-5] * 60)
+        for name in ("x", "u", "v", "d", "count"):
+            assert np.array_equal(cat(a, name), cat(b, name))
+    plane = InitialCloud(**kwargs, y_range=(0, 1), dim=2)
+    a = plane.sample(777, cloud_stream(5, 0), "stratified")
+    b = plane.sample(777, cloud_stream(5, 0), "latin-hypercube")
+    assert not np.array_equal(a.x, b.x)  # in 2D they differ
+
+
+def _cell_mass_error(sampling: str, ppc: int, nx: int, seeds: int) -> float:
+    """RMS over cells and seeds of the relative error of the mass per cell of the
+    evaporating-cloud-2d cloud at t = 0 (its profiles, nearest-cell deposition) against the
+    exact cell mass from the profile CDFs, on an ``nx^2`` mesh."""
+    px, py = FourierProfile(1.0, cos=(0.5,)), FourierProfile(1.0, sin=(0.5,))
+    cloud = InitialCloud(mass=1.0, size=Monodisperse(40e-6), rho_l=RHO_L, x_range=(0, 1),
+                         y_range=(0, 1), dim=2, profile_x=px, profile_y=py)  # fmt: skip
+    edges = np.linspace(0.0, 1.0, nx + 1)
+    exact = np.outer(np.diff(px.cdf(edges)), np.diff(py.cdf(edges)))
+    n = ppc * nx * nx
+    sq = []
+    for seed in range(seeds):
+        b = cloud.sample(n, cloud_stream(seed, 0), sampling)
+        mass, _, _ = np.histogram2d(b.x, b.y, bins=(edges, edges), weights=np.full(n, 1.0 / n))
+        sq.append(np.mean((mass / exact - 1.0) ** 2))
+    return float(np.sqrt(np.mean(sq)))
+
+
+def test_stratified_per_cell_mass_error_falls_faster_than_random_in_2d():
+    """The defining gain of the joint strata: a cell's mass is noisy only through the strata
+    its edges cut, ~ sqrt(ppc) of them, so the relative error falls like ppc^-3/4, not
+    ppc^-1/2. Measured on 64^2 (6 seeds; ppc 4, 16, 64): random 0.58, 0.29, 0.145 (slope
+    -0.50), latin-hypercube 0.57, 0.29, 0.142 (-0.50), stratified 0.33, 0.13, 0.045 (-0.71;
+    -0.74 from 16 to 64), sobol 0.29, 0.088, 0.025 (-0.88), lattice -0.93. This test uses 32^2
+    and 3 seeds (measured: random 0.147, stratified 0.045 at 64 ppc, slopes -0.50 and -0.685,
+    latin-hypercube within 5 % of random): each RMS averages ~3000 cell errors, so it
+    scatters by ~2 % and the slope by ~0.02."""
+    ppcs = (4, 16, 64)
+    errs = {m: [_cell_mass_error(m, p, 32, 3) for p in ppcs]
+            for m in ("random", "latin-hypercube", "stratified")}  # fmt: skip
+    slopes = {m: np.polyfit(np.log(ppcs), np.log(e), 1)[0] for m, e in errs.items()}
+    assert -0.6 < slopes["random"] < -0.4
+    assert slopes["stratified"] < -0.65
+    # measured factor 3.3 at 64 ppc; 2.5 leaves room for the 2 % scatter and a slope 0.1 off
+    assert errs["stratified"][-1] < errs["random"][-1] / 2.5
+    # marginal stratification does nothing for the cells: within the scatter of random
+    assert errs["latin-hypercube"] == pytest.approx(errs["random"], rel=0.1)
 
 
 def test_lattice_centred_first_dimension():
