@@ -409,7 +409,9 @@ class ParcelsTable(_Strict):
     sampling: Literal[SAMPLING.names] = Field(  # type: ignore[valid-type]
         "random",
         description="unit sequence behind positions, sizes and angles: pseudo-random, "
-        "stratified (one point per stratum), scrambled Sobol', or a deterministic lattice",
+        "stratified (one point per equal-probability stratum of the positions, jointly in "
+        "2D), latin-hypercube (one per stratum of each dimension separately), scrambled "
+        "Sobol', or a deterministic lattice",
     )
 
     def scaling_rule(self) -> ScalingRule:
