@@ -31,10 +31,10 @@ mapped by inverse CDFs (monotone, so stratification carries over to each variabl
 - ``latin-hypercube``: one uniform per stratum in every dimension separately: for ``N``
   points, ``u_ij = (pi_j(i) + U_ij) / N`` with independent random permutations ``pi_j``. It
   stratifies each marginal only: in 2D the points in a mesh cell are as noisy as random ones;
-- ``stratified``: jittered stratification of the *position* dimensions jointly, so that what
-  a mesh cell receives is stratified (:func:`stratum_rows`), and the remaining
-  dimensions (size, ...) as a Latin hypercube. With one position dimension, or none (the
-  size and angle of a nozzle's parcels), it is the Latin hypercube itself;
+- ``stratified``: jittered stratification (Cook, ACM Trans. Graph. 5, 1986) of the *position*
+  dimensions jointly, so that what a mesh cell receives is stratified (:func:`stratum_rows`),
+  and the remaining dimensions (size, ...) as a Latin hypercube. With one position dimension,
+  or none (the size and angle of a nozzle's parcels), it is the Latin hypercube itself;
 - ``sobol``: ``scipy.stats.qmc.Sobol`` (Owen-scrambled, scrambling seeded from the stream).
   Its balance properties are exact for the first ``2^m`` points; other ``N`` use the first ``N``
   points of the sequence (still low-discrepancy; scipy's power-of-2 warning is silenced).
