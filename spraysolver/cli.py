@@ -161,7 +161,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
         run_campaign,
     )
     from spraysolver.campaign.schema import load_campaign
-    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.errors import BadInput
 
     campaign, case_dir = load_campaign(args.campaign_file)
     path = args.campaign_file
@@ -169,7 +169,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else path.parent / "output"
     check_out_path(out, "--out")
     if out.exists() and not out.is_dir():
-        raise ConfigError(out, "", "exists and is not a directory")
+        raise BadInput(out, "", "exists and is not a directory")
     workers = args.workers or default_workers()
     t0 = time.perf_counter()
     progress = Progress()
@@ -202,7 +202,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.errors import BadInput
     from spraysolver.case.load import load_case
     from spraysolver.dirlock import DirectoryLock
     from spraysolver.output import OUTPUT_FILES
@@ -211,12 +211,12 @@ def _run(args: argparse.Namespace) -> int:
     out_dir = args.out if args.out is not None else args.case_dir / "output"
     check_out_path(out_dir, "--out")
     if args.resume and args.overwrite:
-        raise ConfigError("--resume", "", "continues a run; it cannot be used with --overwrite")
+        raise BadInput("--resume", "", "continues a run; it cannot be used with --overwrite")
     created = not out_dir.exists()
     _check_writable(out_dir)
     try:
         _check_disk(case, out_dir)
-    except ConfigError:
+    except BadInput:
         if created and not any(out_dir.iterdir()):
             out_dir.rmdir()  # refused: nothing written
         raise
@@ -226,7 +226,7 @@ def _run(args: argparse.Namespace) -> int:
             return _resume(args, case, out_dir)
         existing = [name for name in OUTPUT_FILES if (out_dir / name).exists()]
         if existing and not args.overwrite:
-            raise ConfigError(
+            raise BadInput(
                 out_dir,
                 "",
                 f"already holds a run ({', '.join(existing)}); use --overwrite to replace it",
@@ -259,20 +259,20 @@ def check_out_path(path: Path, option: str) -> None:
     """Refuse an output path that is not UTF-8, or too long for the file system, in one line
     (its files' names must also fit; every name is encoded as UTF-8 in ``run.json`` and
     the netCDF attributes)."""
-    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.errors import BadInput
 
     text = str(path)
     try:
         raw = text.encode("utf-8")
     except UnicodeEncodeError:
-        raise ConfigError(
+        raise BadInput(
             option, "", f"not UTF-8 text (got {ascii(text)}); use a UTF-8 path"
         ) from None
     longest = max((len(part.encode()) for part in Path(text).parts), default=0)
     limit = 255  # NAME_MAX of every Linux file system
     total = len(os.path.abspath(raw))
     if longest > limit or total > MAX_PATH:
-        raise ConfigError(
+        raise BadInput(
             option, "", f"path too long (a name of {longest} bytes, {total} in all; at most "
             f"{limit} per name and {MAX_PATH} in all)",
         )  # fmt: skip
@@ -283,14 +283,14 @@ def _check_disk(case, out_dir: Path) -> None:
     ``output.ensure_space``) would not fit twice in the free space where ``out_dir`` is:
     each output is written to a copy of the file, renamed over it when complete, so the
     last output needs the whole file twice."""
-    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.errors import BadInput
     from spraysolver.case.rules import output_bytes, outputs_of
     from spraysolver.output import SPACE_MARGIN
 
     stat = os.statvfs(out_dir)
     need, free = 2 * SPACE_MARGIN * output_bytes(case), stat.f_bavail * stat.f_frsize
     if need > free:
-        raise ConfigError(
+        raise BadInput(
             out_dir, "output.interval",
             f"{outputs_of(case)} outputs need about {need / 2**30:.3g} GiB (8 bytes per value, "
             f"x{SPACE_MARGIN} for the file format, twice for the copy each output is written "
@@ -306,10 +306,10 @@ REPLACED_RUN = ".replaced-run"
 def _check_writable(out_dir: Path) -> None:
     """Refuse (exit 2, nothing written) an output directory that cannot be created or
     written: create it if needed and write and remove a probe file."""
-    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.errors import BadInput
 
     if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError(out_dir, "", "exists and is not a directory")
+        raise BadInput(out_dir, "", "exists and is not a directory")
     created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -320,7 +320,7 @@ def _check_writable(out_dir: Path) -> None:
         if created and out_dir.is_dir() and not any(out_dir.iterdir()):
             out_dir.rmdir()
         reason = err.strerror or str(err)
-        raise ConfigError(out_dir, "", f"cannot write the output here ({reason})") from None
+        raise BadInput(out_dir, "", f"cannot write the output here ({reason})") from None
 
 
 def _set_aside(out_dir: Path, names: list[str]) -> Path | None:
@@ -387,12 +387,12 @@ def _put_back(out_dir: Path, backup: Path) -> None:
 
 
 def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
-    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.errors import BadInput
     from spraysolver.checkpoint import CHECKPOINT_FILE
     from spraysolver.simulation import Simulation
 
     if not (out_dir / CHECKPOINT_FILE).is_file():
-        raise ConfigError(out_dir, "", f"has no {CHECKPOINT_FILE} to resume from")
+        raise BadInput(out_dir, "", f"has no {CHECKPOINT_FILE} to resume from")
     if _completed(out_dir, case):
         _verify_completed(out_dir, case)
         print(
@@ -410,16 +410,16 @@ def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
 def _verify_completed(out_dir: Path, case) -> None:
     """Check a completed run's checkpoint and outputs as a resume would (checksums, owner,
     records), so that "nothing to do" is never said of damaged or foreign files; exit 2
-    (``ConfigError``) if they fail."""
+    (``BadInput``) if they fail."""
     from spraysolver import checkpoint
-    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.errors import BadInput
 
     case_toml = case.to_toml()
     try:
         _, done = checkpoint.load(out_dir, case_toml)
         checkpoint.verify_outputs(out_dir, case_toml, case.seed, done)
     except checkpoint.CheckpointError as err:
-        raise ConfigError(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
+        raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
 
 
 def _completed(out_dir: Path, case) -> bool:
@@ -441,7 +441,7 @@ def _completed(out_dir: Path, case) -> bool:
 
 
 def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) -> int:
-    from spraysolver.case.errors import ConfigError
+    from spraysolver.case.errors import BadInput
     from spraysolver.checkpoint import CheckpointError
     from spraysolver.simulation import Interrupted, RunFailure
 
@@ -450,7 +450,7 @@ def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) 
             out_dir, progress=not args.quiet, case_dir=args.case_dir, resume=resume
         )
     except CheckpointError as err:
-        raise ConfigError(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
+        raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
     except RunFailure as failure:
         print(f"spraysolver: run failed: {failure}", file=sys.stderr)
         return EXIT_FAILED
@@ -495,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        from spraysolver.case.errors import ConfigError
+        from spraysolver.case.errors import BadInput
 
         if args.verb != "validate":  # checking a case needs no kernel
             import spraysolver.case.build  # noqa: F401 - imports numba and llvmlite
@@ -508,7 +508,7 @@ def _main(argv: list[str] | None) -> int:
     handlers = {"run": _run, "validate": _validate, "bench": _bench, "campaign": _campaign}
     try:
         return handlers[args.verb](args)
-    except ConfigError as err:
+    except BadInput as err:
         print(f"spraysolver: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except MemoryError:

@@ -18,7 +18,7 @@ import fcntl
 import os
 from pathlib import Path
 
-from spraysolver.case.errors import ConfigError
+from spraysolver.case.errors import BadInput
 
 
 class DirectoryLock:
@@ -36,7 +36,7 @@ class DirectoryLock:
         except OSError as err:
             os.close(fd)
             if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
-                raise ConfigError(
+                raise BadInput(
                     self.directory, "",
                     "is in use by another spraysolver run or campaign (it holds the "
                     f"directory's lock); wait for it to end or stop it before this {self.what}",

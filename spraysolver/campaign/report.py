@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from spraysolver.analysis import convergence
-from spraysolver.case.errors import ConfigError
+from spraysolver.case.errors import BadInput
 
 
 def report(directory: Path, q: float, resamples: int) -> int:
@@ -26,11 +26,11 @@ def report(directory: Path, q: float, resamples: int) -> int:
         except (OSError, ValueError):
             undefined = []  # the analysis reports an unreadable file in its own words
         if undefined:
-            raise ConfigError(path, "", f"metric {undefined[0]}; nothing to report for it")
+            raise BadInput(path, "", f"metric {undefined[0]}; nothing to report for it")
     try:
         text, paths = convergence.report(directory, q, resamples)
     except convergence.InputError as err:
-        raise ConfigError(err.path, "", err.message) from None
+        raise BadInput(err.path, "", err.message) from None
     print(text)
     for path in paths:
         print(f"wrote {path}")

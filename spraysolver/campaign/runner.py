@@ -21,7 +21,7 @@ from pathlib import Path
 
 from spraysolver.campaign.jobs import Job, JobResult, is_done, jobs_of
 from spraysolver.campaign.schema import Campaign
-from spraysolver.case.errors import ConfigError
+from spraysolver.case.errors import BadInput
 from spraysolver.case.load import load_case
 from spraysolver.case.rules import output_bytes
 from spraysolver.dirlock import DirectoryLock
@@ -55,7 +55,7 @@ def run_job(job: Job) -> JobResult:
         return JobResult(job.label, "failed", str(failure), wallclock.perf_counter() - t0)
     except Exception as err:  # noqa: BLE001 - any error of one run must not stop the others
         reason = f"{type(err).__name__}: {err}"
-        if not isinstance(err, ConfigError):  # a locked directory is another process's
+        if not isinstance(err, BadInput):  # a locked directory is another process's
             write_run_json(out, {"status": "failed", "reason": reason, "overrides": job.overrides})
         return JobResult(job.label, "failed", reason, wallclock.perf_counter() - t0)
     return JobResult(job.label, "completed", "", wallclock.perf_counter() - t0)
@@ -334,7 +334,7 @@ def run_campaign(
 
 
 def check_disk(jobs: list[Job], out: Path, workers: int = 1) -> None:
-    """Refuse (``ConfigError``) to start runs whose outputs (``case.rules.output_bytes`` per
+    """Refuse (``BadInput``) to start runs whose outputs (``case.rules.output_bytes`` per
     run, times the margin of ``output.ensure_space``) would not fit in the free space of
     ``out``, with room besides for the copy each running run writes its next output to
     (``output.FieldWriter``), the largest run's once per worker. The size does not depend on
@@ -353,7 +353,7 @@ def check_disk(jobs: list[Job], out: Path, workers: int = 1) -> None:
     stat = os.statvfs(out)
     free = stat.f_bavail * stat.f_frsize
     if need > free:
-        raise ConfigError(
+        raise BadInput(
             out, "",
             f"the {len(jobs)} runs to do need about {need / 2**30:.3g} GiB of outputs "
             f"(8 bytes per value, x{SPACE_MARGIN} for the file format, and the copy each "

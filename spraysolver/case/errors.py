@@ -25,8 +25,12 @@ from spraysolver.case.schema import INT64_MAX, Case, Side
 from spraysolver.gas.models import GAS_SIDES
 
 
-class ConfigError(ValueError):
-    """A refused input: one line, ``'<file>: <dotted.key>: <what is allowed>'``."""
+class BadInput(ValueError):
+    """Input a command refuses before it does anything (exit 2): one line,
+    ``'<where>: <key>: <what is allowed>'``, where ``where`` is a file, a directory or an
+    option and ``key`` may be empty. Raised as such for what is not a case or campaign file
+    (an output directory that holds another run, a path too long, too little disk space, a
+    checkpoint that does not verify)."""
 
     def __init__(self, source: str | os.PathLike, key: str, message: str) -> None:
         self.source = str(source)
@@ -34,6 +38,11 @@ class ConfigError(ValueError):
         self.message = message
         prefix = f"{source}: {key}: " if key else f"{source}: "
         super().__init__(_one_line(prefix + message))
+
+
+class ConfigError(BadInput):
+    """A refused value of a case or campaign file: ``where`` is the file, ``key`` the
+    dotted key."""
 
 
 def _one_line(text: str) -> str:
