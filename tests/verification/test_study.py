@@ -7,6 +7,11 @@ the L2 error of ``Y_vapor`` per rule, from ``postprocess/convergence.py`` on the
 ``(1 + b)/2`` capped by the scheme's 2, and no convergence for a fixed total. The bands
 are the issue's; the full study (5 levels, 8 seeds) measured 0.44, 0.98, 1.86 and -0.06.
 
+The 2D initial cloud (``cases/campaigns/evaporating-cloud-2d``, levels 16^2-64^2, 4 seeds,
+reference at 128^2) checks the same regimes in 2D, where a fixed total's parcels per cell
+fall like ``dx^2`` and its order is ``(1 + b)/2 = -0.5``; the full study (16^2-128^2, 8
+seeds) measured 0.60, 1.05, 2.00 and -0.35.
+
 The injected spray's slip variants (``cases/campaigns/injected-spray-1d-slip``) check the
 spread order on each side of the boundary between the two regimes of
 ``docs/convergence-study.md`` ("Injected sprays"); the full variants measured 0.07 and 0.42.
@@ -58,6 +63,39 @@ def test_reduced_study_shows_the_three_regimes(tmp_path):
     assert float(order.sel(rule="b3")) >= 1.6
     # a fixed total: the error does not fall under refinement (order ~0, measured -0.06)
     assert abs(float(order.sel(rule="fixed-total"))) <= 0.2
+
+
+CLOUD_2D = STUDY.parent / "evaporating-cloud-2d"
+
+
+def reduced_2d_study() -> dict:
+    """The shipped 2D cloud study on levels 16^2-64^2 with 4 seeds and the reference at
+    128^2."""
+    raw = tomllib.loads((CLOUD_2D / "campaign.toml").read_text())
+    raw["case"] = str(CLOUD_2D / raw["case"])
+    raw["levels"], raw["seeds"] = [16, 32, 64], 4
+    for rule in raw["rule"]:
+        rule.pop("levels", None)
+    raw["reference"]["nx"] = 128
+    raw["metric"] = [m for m in raw["metric"] if m["name"] == "Yv_L2"]
+    return raw
+
+
+@pytest.mark.slow
+def test_reduced_2d_study_shows_the_regimes(tmp_path):
+    path = tmp_path / "campaign.toml"
+    path.write_text(tomli_w.dumps(reduced_2d_study()))
+    campaign, case_dir = load_campaign(path)
+    results = run_campaign(campaign, case_dir, tmp_path / "out", path.read_text(), workers=2)
+    assert all(r.status == "completed" for r in results)
+    with xr.open_dataset(tmp_path / "out" / "campaign.nc") as ds:
+        orders = convergence.analyse(ds.load(), resamples=500)
+    order = orders["observed_order"].sel(metric="Yv_L2")
+    # the issue's bands; a fixed total diverges in 2D (theory -0.5): below 0.25 is asked
+    assert abs(float(order.sel(rule="b0")) - 0.5) <= 0.15
+    assert abs(float(order.sel(rule="b1")) - 1.0) <= 0.2
+    assert float(order.sel(rule="b3")) >= 1.6
+    assert float(order.sel(rule="fixed-total")) < 0.25
 
 
 SLIP = STUDY.parent / "injected-spray-1d-slip"
