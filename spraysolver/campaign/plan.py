@@ -58,6 +58,25 @@ class SpreadModel:
     def ppc(self, dx: float, sigma: float) -> float:
         return self.C * dx**self.alpha / sigma**2
 
+    def outside_model(self) -> str | None:
+        """Why the fit contradicts the model, or ``None``. The model's ``alpha`` is the
+        fraction ``l / (dx + l)`` of a gas element's deposit that comes from parcels met
+        along their relative path ``l`` (docs/convergence-study.md, "Injected sprays"), so
+        it lies in ``[0, 1]``; a fit more than two standard errors outside says the
+        spread does not fall like ``1 / ppc`` (low-discrepancy sampling such as ``sobol``
+        falls faster), and a plan built on it extrapolates a law the pilot does not follow."""
+        if not self.alpha_fitted:
+            return None
+        margin = 2 * self.alpha_se if np.isfinite(self.alpha_se) else 0.0
+        if self.alpha - margin <= 1.0 and self.alpha + margin >= 0.0:
+            return None
+        return (
+            f"alpha = {self.alpha:.3g} is outside the model's [0, 1]: this rule's spread does "
+            "not fall like 1/ppc (as with low-discrepancy sampling), so the parcels and costs "
+            "below extrapolate a law the pilot does not follow; measure the next level before "
+            "relying on them"
+        )
+
 
 def fit_spread(dx: np.ndarray, ppc: np.ndarray, sigma: np.ndarray) -> SpreadModel:
     """The spread model of the levels where ``sigma`` is finite and positive."""
@@ -164,6 +183,9 @@ def plan(args: argparse.Namespace) -> int:
     else:
         print(f"warning: rule {rule} has a measured spread at one level only; alpha = 1 assumed"
               f" (the paper's transient regime), C = {spread.C:.4g}", file=sys.stderr)  # fmt: skip
+    contradiction = spread.outside_model()
+    if contradiction is not None:
+        print(f"warning: rule {rule}: {contradiction}", file=sys.stderr)
     t_step, t_cell, t_parcel = model.coefficients
     print(f"cost per step = {t_step:.3g} s + {t_cell:.3g} s x cells + {t_parcel:.3g} s x parcels"
           f" (fitted to {model.runs} runs), start-up {model.startup_s:.3g} s per run;"

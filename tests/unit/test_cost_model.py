@@ -91,6 +91,25 @@ def test_spread_model_recovers_its_exponent_and_constant():
         fit_spread(dx, dx, np.full(4, np.nan))
 
 
+def test_a_spread_that_does_not_fall_like_one_over_ppc_is_flagged():
+    dx = 1.0 / np.array([16, 32, 64, 128])
+    ppc = 8 * (dx[0] / dx) ** 1.0  # b = 1
+    # inside the model: alpha from 0 (parcels move with the gas) to 1 (the paper's regime)
+    for alpha in (0.0, 0.45, 1.0):
+        assert fit_spread(dx, ppc, np.sqrt(0.3 * dx**alpha / ppc)).outside_model() is None
+    # the measured Sobol' spread of the injected 1D spray (b = 1, spread order 1.69) reads
+    # alpha = 2.38: it falls faster than 1/ppc, which the model cannot describe
+    sigma = 1e-4 * (dx / dx[0]) ** 1.69
+    message = fit_spread(dx, ppc, sigma).outside_model()
+    assert message is not None and "outside the model's [0, 1]" in message
+    # a noisy fit whose interval still reaches [0, 1] is not flagged
+    rng = np.random.default_rng(3)
+    noisy = np.sqrt(0.3 * dx**1.1 / ppc) * np.exp(0.3 * rng.standard_normal(4))
+    model = fit_spread(dx, ppc, noisy)
+    assert model.alpha - 2 * model.alpha_se <= 1.0
+    assert model.outside_model() is None
+
+
 def test_run_json_records_the_work_of_a_real_run(tmp_path):
     out = tmp_path / "out"
     assert cli.main(["run", str(CASES / "relaxation-box"), "--out", str(out), "--quiet"]) == 0
