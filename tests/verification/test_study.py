@@ -33,6 +33,27 @@ from spraysolver.campaign.schema import load_campaign
 STUDY = CASES / "campaigns" / "evaporating-cloud-1d"
 
 
+def run_and_analyse(tmp_path, raw: dict) -> xr.Dataset:
+    """Run the campaign table ``raw`` on 2 workers in ``tmp_path`` and return the observed
+    orders of its ``campaign.nc`` (``spraysolver.analysis.convergence.analyse``)."""
+    path = tmp_path / "campaign.toml"
+    path.write_text(tomli_w.dumps(raw))
+    campaign, case_dir = load_campaign(path)
+    results = run_campaign(campaign, case_dir, tmp_path / "out", path.read_text(), workers=2)
+    assert all(r.status == "completed" for r in results)
+    with xr.open_dataset(tmp_path / "out" / "campaign.nc") as ds:
+        return convergence.analyse(ds.load(), resamples=500)
+
+
+def assert_paper_bands(order: xr.DataArray) -> None:
+    """The issue's bands for the paper's regime: b = 0 within 0.5 +- 0.15, b = 1 within
+    1.0 +- 0.2, b = 3 at least 1.6 (wider than the 95 % intervals of the full studies, which
+    the reduced ones have fewer levels and seeds to match)."""
+    assert abs(float(order.sel(rule="b0")) - 0.5) <= 0.15
+    assert abs(float(order.sel(rule="b1")) - 1.0) <= 0.2
+    assert float(order.sel(rule="b3")) >= 1.6
+
+
 def reduced_study() -> dict:
     """The shipped study with fewer levels (16-128, b = 3 to 64), 6 seeds and the
     reference at 256 cells."""
@@ -50,17 +71,9 @@ def reduced_study() -> dict:
 
 @pytest.mark.slow
 def test_reduced_study_shows_the_three_regimes(tmp_path):
-    path = tmp_path / "campaign.toml"
-    path.write_text(tomli_w.dumps(reduced_study()))
-    campaign, case_dir = load_campaign(path)
-    results = run_campaign(campaign, case_dir, tmp_path / "out", path.read_text(), workers=2)
-    assert all(r.status == "completed" for r in results)
-    with xr.open_dataset(tmp_path / "out" / "campaign.nc") as ds:
-        orders = convergence.analyse(ds.load(), resamples=500)
+    orders = run_and_analyse(tmp_path, reduced_study())
     order = orders["observed_order"].sel(metric="Yv_L2")
-    assert abs(float(order.sel(rule="b0")) - 0.5) <= 0.15
-    assert abs(float(order.sel(rule="b1")) - 1.0) <= 0.2
-    assert float(order.sel(rule="b3")) >= 1.6
+    assert_paper_bands(order)
     # a fixed total: the error does not fall under refinement (order ~0, measured -0.06)
     assert abs(float(order.sel(rule="fixed-total"))) <= 0.2
 
@@ -83,18 +96,10 @@ def reduced_2d_study() -> dict:
 
 @pytest.mark.slow
 def test_reduced_2d_study_shows_the_regimes(tmp_path):
-    path = tmp_path / "campaign.toml"
-    path.write_text(tomli_w.dumps(reduced_2d_study()))
-    campaign, case_dir = load_campaign(path)
-    results = run_campaign(campaign, case_dir, tmp_path / "out", path.read_text(), workers=2)
-    assert all(r.status == "completed" for r in results)
-    with xr.open_dataset(tmp_path / "out" / "campaign.nc") as ds:
-        orders = convergence.analyse(ds.load(), resamples=500)
+    orders = run_and_analyse(tmp_path, reduced_2d_study())
     order = orders["observed_order"].sel(metric="Yv_L2")
-    # the issue's bands; a fixed total diverges in 2D (theory -0.5): below 0.25 is asked
-    assert abs(float(order.sel(rule="b0")) - 0.5) <= 0.15
-    assert abs(float(order.sel(rule="b1")) - 1.0) <= 0.2
-    assert float(order.sel(rule="b3")) >= 1.6
+    assert_paper_bands(order)
+    # a fixed total diverges in 2D (theory -0.5); the issue asks for below 0.25
     assert float(order.sel(rule="fixed-total")) < 0.25
 
 
@@ -125,12 +130,6 @@ def reduced_slip_study(variant: str) -> dict:
     ],
 )
 def test_injected_spray_on_each_side_of_the_regime_boundary(tmp_path, variant, spread_order):
-    path = tmp_path / "campaign.toml"
-    path.write_text(tomli_w.dumps(reduced_slip_study(variant)))
-    campaign, case_dir = load_campaign(path)
-    results = run_campaign(campaign, case_dir, tmp_path / "out", path.read_text(), workers=2)
-    assert all(r.status == "completed" for r in results)
-    with xr.open_dataset(tmp_path / "out" / "campaign.nc") as ds:
-        orders = convergence.analyse(ds.load(), resamples=500)
+    orders = run_and_analyse(tmp_path, reduced_slip_study(variant))
     order = float(orders["spread_order"].sel(metric="Yv_L2", rule="b0"))
     assert abs(order - spread_order) <= 0.15, order  # the issue's band for b = 0
