@@ -11,11 +11,17 @@ pieces is taken in piece order, so a run's results are bit-identical for any thr
 * ``set_threads(n)``: the threads of the following kernel calls in this process; ``None``
   means ``usable_cores()``. More threads than cores are allowed up to ``NUMBA_NUM_THREADS``
   (they give the same results, more slowly).
+* ``threads_for(pieces)``: fewer threads for a call with little work. Starting a parallel
+  region costs 10-40 us on two threads of an idle machine, and up to a scheduler time slice
+  (a few ms) when another process holds a core, so a kernel call with less work than
+  ``pieces`` threads can share well runs on fewer (the result is the same).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numba
 
@@ -48,3 +54,17 @@ def set_threads(n: int | None = None) -> int:
 def threads() -> int:
     """The threads the kernels of this process use now."""
     return int(numba.get_num_threads())
+
+
+@contextmanager
+def threads_for(pieces: int) -> Iterator[int]:
+    """Run the kernels of the block on ``min(threads(), pieces)`` threads (at least one);
+    yields that number and restores the thread count after. ``pieces`` is how many
+    threads the work can keep busy (e.g. cells / ``MIN_CELLS_PER_THREAD``)."""
+    before = threads()
+    n = max(1, min(before, int(pieces)))
+    numba.set_num_threads(n)
+    try:
+        yield n
+    finally:
+        numba.set_num_threads(before)

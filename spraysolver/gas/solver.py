@@ -5,11 +5,16 @@ from __future__ import annotations
 import numpy as np
 
 from spraysolver.gas.boundaries import BoundaryCondition, fill_ghosts
-from spraysolver.gas.finite_volume import max_signal_rate, stage_kernel
+from spraysolver.gas.finite_volume import copy_state, max_signal_rate, stage_kernel
 from spraysolver.gas.models import INTEGRATOR
 from spraysolver.gas.thermo import NVAR, Mixture, conservative_to_primitive
 from spraysolver.gas.transport import max_diffusive_rate
 from spraysolver.grid import Grid
+from spraysolver.threads import threads_for
+
+MIN_CELLS_PER_THREAD = 2048
+"""Cells a thread of the gas step gets at least (a 64 x 32 mesh per thread: about 0.1 ms
+of work per stage, against the 10-40 us of starting the threads; smaller meshes run on one)."""
 
 
 class Gas:
@@ -53,9 +58,9 @@ class Gas:
         self.W = grid.field(NVAR)
         self.source = grid.field(NVAR)
         self._U0 = grid.field(NVAR)
-        self._bufs = np.zeros((3, NVAR, grid.nx + 1))
         self._bounds = (grid.gx, grid.gy, grid.nx, grid.ny)
         self._geometry = grid.geometry
+        self._pieces = grid.nx * grid.ny // MIN_CELLS_PER_THREAD
 
     def update_primitives(self) -> np.ndarray:
         """Recompute ``W = (rho, u, v, p, Y)`` from ``U``, ghosts included, and return it."""
@@ -64,7 +69,8 @@ class Gas:
     def primitives(self, U: np.ndarray, W: np.ndarray) -> np.ndarray:
         """Primitives of any conservative state ``U`` into ``W`` (ghosts filled by this gas's
         boundary conditions); returns ``W``."""
-        conservative_to_primitive(U, W, self.thermo, *self._bounds)
+        with threads_for(self._pieces):
+            conservative_to_primitive(U, W, self.thermo, *self._bounds)
         fill_ghosts(W, self.grid, self.boundaries)
         return W
 
@@ -84,13 +90,15 @@ class Gas:
 
     def advance(self, dt: float) -> None:
         """Advance ``U`` by ``dt`` seconds with the SSP Runge-Kutta scheme."""
-        np.copyto(self._U0, self.U)
-        for a, b in self.stages:
-            W = self.update_primitives()
-            self._stage(
-                W, self.U, self._U0, self.source, a, b, dt, self._geometry, self.thermo,
-                self._bufs, self._fuel, self._carrier,
-            )
+        with threads_for(self._pieces) as n:
+            copy_state(self.U, self._U0)
+            n_bands = min(self.grid.ny, n)
+            for a, b in self.stages:
+                W = self.update_primitives()
+                self._stage(
+                    W, self.U, self._U0, self.source, a, b, dt, self._geometry, self.thermo,
+                    self._fuel, self._carrier, n_bands,
+                )  # fmt: skip
 
     def interior(self, array: np.ndarray) -> np.ndarray:
         """View of the interior cells of a ghosted ``(nvar, rows, cols)`` array."""
