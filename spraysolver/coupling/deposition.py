@@ -56,11 +56,15 @@ domain edge to the last cell); only ``nearest`` has a discontinuous weight, the 
 continuous so the rule does not matter for them. A parcel outside the domain is a caller error
 (``deposit`` asserts it).
 
-The per-parcel deposit functions add ``amount[k] * w`` into the ghosted fields ``A[k]`` of a
-3D array ``A`` (components, rows, cols), for a tuple ``amount`` of one value per component:
+The per-parcel deposit functions add ``amount[k] * w`` into the fields ``A[k]`` of a 3D
+array ``A`` (components, rows, cols), for a tuple ``amount`` of one value per component:
 the weights are computed once for all the quantities a parcel exchanges (mass, momentum,
-energy). ``deposit`` is the single-field array form. Amounts are totals per cell, not
-divided by the cell volume: the caller converts to a volumetric rate.
+energy). The columns of ``A`` are those of the ghosted gas arrays; its rows are a *window*
+``win = (first, ny)`` of the mesh rows: interior row ``j`` is ``A[:, (j - first) mod ny]``.
+A whole ghosted array is the window ``(-gy, ny)``; the parcel step gives each chunk of parcels
+a window of the few rows it reaches (``row_reach``). ``deposit`` is the single-field array
+form. Amounts are totals per cell, not divided by the cell volume: the caller converts to a
+volumetric rate.
 """
 
 from __future__ import annotations
@@ -154,80 +158,96 @@ def epanechnikov_cdf(u, h):
     return 0.5 + 0.25 * z * (3.0 - z * z)
 
 
+def row_reach(kind: int, h: tuple[float, float]) -> int:
+    """How many rows away from the row containing a parcel its deposit can reach, for
+    ``DEPOSITION`` code ``kind`` (``h``: the Epanechnikov half-widths in cells): none for
+    ``nearest``, 1 for ``linear`` and ``quadratic``, ``ceil(hy) + 1`` for ``epanechnikov``
+    (its cells run from ``floor(s - hy)`` to ``floor(s + hy)``, ``s`` within the row or on
+    its high edge)."""
+    if kind == DEPOSIT_NEAREST:
+        return 0
+    if kind == DEPOSIT_EPANECHNIKOV:
+        return math.ceil(h[1]) + 1
+    return 1
+
+
 @kernel(inline="always")
-def _add(A, row, col, amount, w):
-    """``A[k, row, col] += amount[k] * w`` for every component ``k``."""
+def _add(A, win, row, col, amount, w):
+    """``A[k, r, col] += amount[k] * w`` for every component ``k``, at the window row ``r``
+    of interior row ``row`` (module docstring)."""
+    r = row - win[0]
+    if r < 0:
+        r += win[1]
     for k in range(len(amount)):
-        A[k, row, col] += amount[k] * w
+        A[k, r, col] += amount[k] * w
 
 
 @kernel(inline="always")
-def deposit_nearest(A, amount, px, py, g, bc):
+def deposit_nearest(A, win, amount, px, py, g, bc):
     """Nearest-node deposition (the kernel of Schmidt & Bedford 2018): ``A[:, cell] += amount``."""
     i = containing_cell(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx)
     j = 0
     if g.inv_dy != 0.0:
         j = containing_cell(cell_coordinate(py, g.y0, g.inv_dy, g.ny), g.ny)
-    _add(A, g.gy + j, g.gx + i, amount, 1.0)
+    _add(A, win, j, g.gx + i, amount, 1.0)
 
 
 @kernel(inline="always")
-def deposit_linear(A, amount, px, py, g, bc):
+def deposit_linear(A, win, amount, px, py, g, bc):
     """Cloud-in-cell deposition (Hockney & Eastwood 1988): weights ``1 - t, t`` to the two
     nearest centres, ``t = (x - x_i)/dx``, tensor product in 2D."""
-    gx, gy = g.gx, g.gy
+    gx = g.gx
     i0, i1, u0, u1 = _linear_weights(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx, bc[0], bc[1])
     if g.inv_dy == 0.0:
-        _add(A, gy, gx + i0, amount, u0)
-        _add(A, gy, gx + i1, amount, u1)
+        _add(A, win, 0, gx + i0, amount, u0)
+        _add(A, win, 0, gx + i1, amount, u1)
         return
     sy = cell_coordinate(py, g.y0, g.inv_dy, g.ny)
     j0, j1, v0, v1 = _linear_weights(sy, g.ny, bc[2], bc[3])
-    _add(A, gy + j0, gx + i0, amount, v0 * u0)
-    _add(A, gy + j0, gx + i1, amount, v0 * u1)
-    _add(A, gy + j1, gx + i0, amount, v1 * u0)
-    _add(A, gy + j1, gx + i1, amount, v1 * u1)
+    _add(A, win, j0, gx + i0, amount, v0 * u0)
+    _add(A, win, j0, gx + i1, amount, v0 * u1)
+    _add(A, win, j1, gx + i0, amount, v1 * u0)
+    _add(A, win, j1, gx + i1, amount, v1 * u1)
 
 
 @kernel(inline="always")
-def deposit_quadratic(A, amount, px, py, g, bc):
+def deposit_quadratic(A, win, amount, px, py, g, bc):
     """Triangular-shaped-cloud deposition (Hockney & Eastwood 1988): three cells per axis."""
-    gx, gy = g.gx, g.gy
+    gx = g.gx
     ci, wi = _quadratic_weights(cell_coordinate(px, g.x0, g.inv_dx, g.nx), g.nx, bc[0], bc[1])
     if g.inv_dy == 0.0:
         for b in range(3):
-            _add(A, gy, gx + ci[b], amount, wi[b])
+            _add(A, win, 0, gx + ci[b], amount, wi[b])
         return
     cj, wj = _quadratic_weights(cell_coordinate(py, g.y0, g.inv_dy, g.ny), g.ny, bc[2], bc[3])
     for a in range(3):
-        row = gy + cj[a]
         for b in range(3):
-            _add(A, row, gx + ci[b], amount, wj[a] * wi[b])
+            _add(A, win, cj[a], gx + ci[b], amount, wj[a] * wi[b])
 
 
 @kernel(inline="always")
-def _epanechnikov_row(A, row, amount, weight, s, h, n, g, low, high):
+def _epanechnikov_row(A, win, row, amount, weight, s, h, n, g, low, high):
     """Add ``amount`` times ``weight`` times the Epanechnikov cell weights along x into
-    ``A[:, row]``."""
+    interior row ``row`` of the window ``A``."""
     k = int(math.floor(s - h))
     k_end = int(math.floor(s + h))
     F_low = epanechnikov_cdf(k - s, h)
     while k <= k_end:
         F_high = epanechnikov_cdf(k + 1 - s, h)
-        _add(A, row, g + fold_index(k, n, low, high), amount, weight * (F_high - F_low))
+        _add(A, win, row, g + fold_index(k, n, low, high), amount, weight * (F_high - F_low))
         F_low = F_high
         k += 1
 
 
 @kernel(inline="always")
-def deposit_epanechnikov(A, amount, px, py, g, bc, h):
+def deposit_epanechnikov(A, win, amount, px, py, g, bc, h):
     """Compact Epanechnikov cloud of half-widths ``h = (hx, hy)`` (cells): cell weights are
     differences of ``epanechnikov_cdf``, tensor product in 2D."""
     hx, hy = h
-    gx, gy, nx, ny = g.gx, g.gy, g.nx, g.ny
+    gx, nx, ny = g.gx, g.nx, g.ny
     sx = cell_coordinate(px, g.x0, g.inv_dx, nx)
     if g.inv_dy == 0.0:
-        _epanechnikov_row(A, gy, amount, 1.0, sx, hx, nx, gx, bc[0], bc[1])
+        _epanechnikov_row(A, win, 0, amount, 1.0, sx, hx, nx, gx, bc[0], bc[1])
         return
     sy = cell_coordinate(py, g.y0, g.inv_dy, ny)
     m = int(math.floor(sy - hy))
@@ -235,27 +255,28 @@ def deposit_epanechnikov(A, amount, px, py, g, bc, h):
     G_low = epanechnikov_cdf(m - sy, hy)
     while m <= m_end:
         G_high = epanechnikov_cdf(m + 1 - sy, hy)
-        row = gy + fold_index(m, ny, bc[2], bc[3])
-        _epanechnikov_row(A, row, amount, G_high - G_low, sx, hx, nx, gx, bc[0], bc[1])
+        row = fold_index(m, ny, bc[2], bc[3])
+        _epanechnikov_row(A, win, row, amount, G_high - G_low, sx, hx, nx, gx, bc[0], bc[1])
         G_low = G_high
         m += 1
 
 
 @kernel(inline="always")
-def deposit_parcel(kind, A, amount, px, py, g, bc, h):
-    """Deposit one parcel's ``amount`` (a tuple, one value per component of ``A``) by
+def deposit_parcel(kind, A, win, amount, px, py, g, bc, h):
+    """Deposit one parcel's ``amount`` (a tuple, one value per component of ``A``, whose rows
+    are the window ``win``, module docstring) by
     ``coupling.models.DEPOSITION`` code ``kind`` (the same for every parcel of a step: a
     predicted branch); ``g`` the grid bundle, ``bc`` the side codes, ``h = (hx, hy)`` read by
     ``epanechnikov`` only. The one dispatch of the family: ``deposit`` and the parcel step
     both come here."""
     if kind == DEPOSIT_NEAREST:
-        deposit_nearest(A, amount, px, py, g, bc)
+        deposit_nearest(A, win, amount, px, py, g, bc)
     elif kind == DEPOSIT_LINEAR:
-        deposit_linear(A, amount, px, py, g, bc)
+        deposit_linear(A, win, amount, px, py, g, bc)
     elif kind == DEPOSIT_QUADRATIC:
-        deposit_quadratic(A, amount, px, py, g, bc)
+        deposit_quadratic(A, win, amount, px, py, g, bc)
     else:
-        deposit_epanechnikov(A, amount, px, py, g, bc, h)
+        deposit_epanechnikov(A, win, amount, px, py, g, bc, h)
 
 
 @kernel
@@ -282,5 +303,6 @@ def deposit(
     assert kind != DEPOSIT_EPANECHNIKOV or positive, "Epanechnikov bandwidth must be positive"
     assert_inside(px, py, g)
     A = A.reshape((1, A.shape[0], A.shape[1]))  # one component: the per-parcel layout
+    whole = (-g.gy, g.ny)  # the ghosted array as a window
     for p in range(px.shape[0]):
-        deposit_parcel(kind, A, (amounts[p],), px[p], py[p], g, bc, h)
+        deposit_parcel(kind, A, whole, (amounts[p],), px[p], py[p], g, bc, h)

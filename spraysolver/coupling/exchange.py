@@ -65,7 +65,6 @@ class Coupler:
         self.two_way = two_way
         self._schemes = (interpolation, deposition)
         self._kernel = None
-        self._grid = grid.geometry
         self._bc = boundary_codes(gas_kinds)
         self._h = bandwidth_cells(bandwidth, bandwidth_unit, grid.dx, grid.dy)
         self.source = grid.field(NVAR)
@@ -102,11 +101,10 @@ class Coupler:
         p = spray.parcels
         if self._kernel is None:  # bound at the first step: the model codes are the spray's
             self._kernel = parcel_step_kernel(*self._schemes, spray.codes)
-        parcels = (p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status)
         droplet = (spray.fuel_params, spray.carrier_params, spray.model_params)
-        self.lifetime = self._kernel(
-            W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), self._grid, self._bc, self._h,
-            parcels, dt, droplet, midpoint, self.lifetime_floor,
+        self.lifetime = self._kernel.advance(
+            p, gas.grid, W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), self._bc, self._h,
+            dt, droplet, midpoint, self.lifetime_floor,
         )  # fmt: skip
         if self.two_way:
             np.multiply(S, dt, out=self._U_mid)

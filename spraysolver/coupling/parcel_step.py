@@ -36,6 +36,18 @@ expensive middle one runs in SIMD registers:
 * ``deposit_and_move`` (steps 3-4): the scatters, whose targets may collide, one parcel at a
   time.
 
+**Threads, bit for bit.** The parcels are cut into chunks of ``CHUNK`` consecutive parcels (a
+fixed size: the cut does not depend on the number of threads), and the chunks are shared
+among the threads. Each chunk deposits into its own *window*: the rows of the mesh its
+parcels can reach (``chunk_windows``: the rows of their sampling positions, widened by the
+kernel's ``deposition.row_reach``), zeroed before use. ``add_windows`` then adds the windows
+into ``S``, each cell summing them in chunk order. Every number is therefore computed by the
+same operations in the same order whatever the thread count, 1 included. The windows are
+small when the parcels are ordered by cell (``Parcels.sort_by_cell``, which the coupled step
+calls before this one): a chunk then covers a few rows, and the windows of all the chunks
+together hold about ``ny + n_chunks (2 reach + 2)`` rows, against ``n_chunks ny`` for
+parcels in random order (correct too, only larger).
+
 The interpolation and deposition codes are run-time arguments (their per-parcel branch is
 the same for every parcel: predicted, and negligible next to the droplet step); the model
 codes are compile-time constants (see ``spray.droplet.droplet_pass``).
@@ -43,17 +55,20 @@ codes are compile-time constants (see ``spray.droplet.droplet_pass``).
 
 from __future__ import annotations
 
-from functools import cache, partial
+from functools import cache
 
+import numba
 import numpy as np
 
-from spraysolver.coupling.deposition import deposit_parcel
-from spraysolver.coupling.interpolation import gather, stencil
+from spraysolver.coupling.deposition import deposit_parcel, row_reach
+from spraysolver.coupling.interpolation import cell_coordinate, containing_cell, gather, stencil
 from spraysolver.coupling.models import DEPOSITION, INTERPOLATION
 from spraysolver.gas.models import SIDE_PERIODIC
+from spraysolver.grid import Grid
 from spraysolver.jit import kernel
 from spraysolver.spray.droplet import N_EXCHANGE, droplet_pass
-from spraysolver.spray.parcels import ALIVE, DEAD
+from spraysolver.spray.parcels import ALIVE, DEAD, Parcels
+from spraysolver.threads import threads_for
 
 BLOCK = 256
 """Parcels per block: the block arrays (``N_GAS + N_SAVED + N_EXCHANGE`` rows, 34 KiB)
@@ -64,69 +79,220 @@ N_GAS = 6
 N_SAVED = 7
 """Rows kept for the scatter: sampling position px, py (m), the state at t_n (u, v, d,
 T), and 1.0 for a parcel that is stepped (``ALIVE`` and d > 0), else 0.0."""
+CHUNK = 32 * BLOCK
+"""Parcels per chunk, the unit of work of a thread (8192 parcels, a few milliseconds of
+work): large enough for the window of a chunk of cell-ordered parcels to be a few rows of
+the mesh (the windows then add about 5 bytes per parcel at 1e6 parcels on 256 x 256
+cells), small enough for 1e6 parcels to give 122 chunks to share among the threads."""
+WINDOW_SLACK = 2
+"""``ParcelStep.needs_sort``: sort the parcels again once their deposition windows hold
+twice the rows they would in cell order (a sort costs about as much as a seventh of a
+parcel step; parcels that move less than a cell per step stay near that order for many
+steps)."""
+N_SOURCES = 5
+"""Components of the source array ``S``: rho, rho u, rho v, rho E, rho Y."""
 
 
-def parcel_step_kernel(interpolation: str, deposition: str, codes: tuple[int, int, int]):
-    """The parcel step (``parcel_step`` of ``_parcel_step_for``, without its ``method,
-    kind`` arguments) for one interpolation, one deposition kernel and the droplet model
+def parcel_step_kernel(
+    interpolation: str, deposition: str, codes: tuple[int, int, int]
+) -> ParcelStep:
+    """The parcel step for one interpolation, one deposition kernel and the droplet model
     codes (``spray.droplet.resolve_models``)."""
-    method, kind = INTERPOLATION.code(interpolation), DEPOSITION.code(deposition)
-    return partial(_parcel_step_for(*(int(code) for code in codes)), method, kind)
+    return ParcelStep(interpolation, deposition, codes)
+
+
+class ParcelStep:
+    """The parcel step as a callable: ``step(W, thermo, S, inv_volume_dt, g, bc, h, parcels,
+    dt, droplet, midpoint, lifetime_floor) -> lifetime``.
+
+    Advance every ``ALIVE`` parcel by ``dt`` (s) and add its exchanges to ``S``.
+    ``W`` (5, rows, cols) gas primitives with ghosts; ``thermo`` the mixture constants
+    ``[R_c, cv_c, R_v, cv_v]``; ``S`` (5, rows, cols) source rates (added to, not
+    overwritten); ``inv_volume_dt = 1/(V dt)`` (m-3 s-1); ``g`` the grid bundle
+    (``Grid.geometry``); ``bc`` deposition boundary codes; ``h = (hx, hy)`` Epanechnikov
+    half-widths (cells); ``parcels = (x, y, u, v, d, T, count, status)`` the parcel arrays,
+    updated in place; ``droplet = (fuel, carrier, model)`` the property and model-parameter
+    arrays of ``spray.droplet``; ``midpoint``: sample and deposit at the midpoint of the path.
+
+    Returns the shortest remaining droplet lifetime (s) extrapolated with the d2-law from
+    this step, ``dt d_new^2 / (d_n^2 - d_new^2)``, over the shrinking droplets whose lifetime
+    is at least ``lifetime_floor`` (s; ``inf`` if there are none). Droplets about to vanish
+    are left out so that a step limit built on it cannot shrink the step without bound as
+    they vanish.
+    """
+
+    def __init__(self, interpolation: str, deposition: str, codes: tuple[int, int, int]):
+        self.method = INTERPOLATION.code(interpolation)
+        self.kind = DEPOSITION.code(deposition)
+        self._chunks = _chunk_step_for(*(int(code) for code in codes))
+        self.window_rows = 0
+        """Rows of the deposition windows of the last call (their memory is ``5 x rows x
+        cols x 8`` bytes)."""
+
+    def windows(self, g, bc, h, parcels, dt, midpoint) -> tuple[np.ndarray, np.ndarray]:
+        """``(first, offsets)``: the first row of each chunk's deposition window, and the
+        offsets of the windows' rows in the window array (``chunk_windows``)."""
+        n_chunks = -(-parcels[0].shape[0] // CHUNK)
+        first = np.empty(n_chunks, dtype=np.int64)
+        offsets = np.zeros(n_chunks + 1, dtype=np.int64)
+        reach = row_reach(self.kind, h)
+        chunk_windows(parcels, g, bc, dt, midpoint, reach, first, offsets[1:])
+        np.cumsum(offsets, out=offsets)
+        return first, offsets
+
+    def needs_sort(self, g, bc, h, parcels, dt, midpoint) -> bool:
+        """Whether the parcels are far enough from cell order for their windows to hold
+        more than ``WINDOW_SLACK`` times the rows of cell-ordered parcels,
+        ``ny + n_chunks (2 reach + 2)``. A function of the parcel state alone, so a resumed
+        run sorts when the uninterrupted one did."""
+        first, offsets = self.windows(g, bc, h, parcels, dt, midpoint)
+        ordered = g.ny + first.size * (2 * row_reach(self.kind, h) + 2)
+        return int(offsets[-1]) > WINDOW_SLACK * ordered
+
+    def advance(
+        self, store: Parcels, grid: Grid, W, thermo, S, inv_volume_dt, bc, h, dt, droplet,
+        midpoint, lifetime_floor,
+    ) -> float:  # fmt: skip
+        """The step on a ``Parcels`` store on ``grid``, sorted by cell first when
+        ``needs_sort`` says so; the other arguments and the result as for a call."""
+        g = grid.geometry
+        with threads_for(-(-store.n // CHUNK)):
+            if self.needs_sort(g, bc, h, store.arrays, dt, midpoint):
+                store.sort_by_cell(grid)
+        return self(
+            W, thermo, S, inv_volume_dt, g, bc, h, store.arrays, dt, droplet, midpoint,
+            lifetime_floor,
+        )  # fmt: skip
+
+    def __call__(
+        self, W, thermo, S, inv_volume_dt, g, bc, h, parcels, dt, droplet, midpoint,
+        lifetime_floor,
+    ) -> float:  # fmt: skip
+        with threads_for(-(-parcels[0].shape[0] // CHUNK)):
+            first, offsets = self.windows(g, bc, h, parcels, dt, midpoint)
+            self.window_rows = int(offsets[-1])
+            windows = np.empty((N_SOURCES, self.window_rows, S.shape[2]))
+            lifetimes = np.empty(first.size)
+            self._chunks(
+                self.method, self.kind, W, thermo, windows, first, offsets, inv_volume_dt, g,
+                bc, h, parcels, dt, droplet, midpoint, lifetime_floor, lifetimes,
+            )  # fmt: skip
+            add_windows(S, windows, first, offsets, g)
+        return float(lifetimes.min()) if first.size else np.inf
 
 
 @cache
-def _parcel_step_for(drag: int, heat: int, evaporation: int):
-    """``parcel_step`` compiled for one combination of droplet models: their codes are
-    constants in it, passed on as literals to ``spray.droplet.droplet_pass`` (as in
-    ``spray.droplet.droplet_kernel``); the interpolation and deposition codes are
-    arguments."""
+def _chunk_step_for(drag: int, heat: int, evaporation: int):
+    """The chunk loop of the parcel step compiled for one combination of droplet models:
+    their codes are constants in it, passed on as literals to
+    ``spray.droplet.droplet_pass`` (as in ``spray.droplet.droplet_kernel``); the
+    interpolation and deposition codes are arguments."""
 
-    @kernel
-    def parcel_step(
-        method, kind, W, thermo, S, inv_volume_dt, g, bc, h, parcels, dt, droplet, midpoint,
-        lifetime_floor,
-    ):
-        """Advance every ``ALIVE`` parcel by ``dt`` (s) and add its exchanges to ``S``.
-
-        ``method``, ``kind``: ``INTERPOLATION`` and ``DEPOSITION`` codes;
-        ``W`` (5, rows, cols) gas primitives with ghosts; ``thermo`` the mixture constants
-        ``[R_c, cv_c, R_v, cv_v]``; ``S`` (5, rows, cols) source rates (added to, not
-        overwritten); ``inv_volume_dt = 1/(V dt)`` (m-3 s-1); ``g`` the grid bundle
-        (``Grid.geometry``); ``bc`` deposition boundary codes; ``h = (hx, hy)`` Epanechnikov
-        half-widths (cells); ``parcels = (x, y, u, v, d, T, count, status)`` the parcel
-        arrays, updated in place; ``droplet = (fuel, carrier, model)`` the property and
-        model-parameter arrays of ``spray.droplet``.
-
-        Returns the shortest remaining droplet lifetime (s) extrapolated with the d2-law
-        from this step, ``dt d_new^2 / (d_n^2 - d_new^2)``, over the shrinking droplets whose
-        lifetime is at least ``lifetime_floor`` (s; ``inf`` if there are none). Droplets
-        about to vanish are left out so that a step limit built on it cannot shrink the
-        step without bound as they vanish.
-        """
+    @kernel(parallel=True)
+    def step_chunks(
+        method, kind, W, thermo, windows, first, offsets, inv_volume_dt, g, bc, h, parcels,
+        dt, droplet, midpoint, lifetime_floor, lifetimes,
+    ):  # fmt: skip
+        """``ParcelStep`` for every chunk ``c``, on the threads: deposits go to the window
+        ``windows[:, offsets[c]:offsets[c + 1]]`` of first row ``first[c]``, the shortest
+        lifetime to ``lifetimes[c]``."""
         _, _, u, v, d, T, count, _ = parcels
         fuel, carrier, model = droplet
-        gas = np.empty((N_GAS, BLOCK))
-        saved = np.empty((N_SAVED, BLOCK))
-        exchange = np.empty((N_EXCHANGE, BLOCK))
-        lifetime = np.inf
-        for start in range(0, u.shape[0], BLOCK):
-            stop = min(start + BLOCK, u.shape[0])
-            block = slice(start, stop)
-            sample_gas(method, W, thermo, g, bc, parcels, start, stop, dt, midpoint, gas, saved)
-            state = (u[block], v[block], d[block], T[block])
-            seen = (gas[0], gas[1], gas[2], gas[3], gas[4], gas[5])
-            droplet_pass(
-                state, count[block], seen, dt, fuel, carrier, model, drag, heat, evaporation,
-                exchange,
-            )
-            shortest = deposit_and_move(
-                kind, S, inv_volume_dt, g, bc, h, parcels, start, stop, dt, saved, exchange,
-                lifetime_floor,
-            )
-            lifetime = min(lifetime, shortest)
-        return lifetime
+        n = u.shape[0]
+        for c in numba.prange(lifetimes.shape[0]):
+            window = windows[:, offsets[c] : offsets[c + 1]]
+            window[:] = 0.0
+            win = (first[c], g.ny)
+            gas = np.empty((N_GAS, BLOCK))
+            saved = np.empty((N_SAVED, BLOCK))
+            exchange = np.empty((N_EXCHANGE, BLOCK))
+            lifetime = np.inf
+            for start in range(c * CHUNK, min((c + 1) * CHUNK, n), BLOCK):
+                stop = min(start + BLOCK, n)
+                block = slice(start, stop)
+                sample_gas(
+                    method, W, thermo, g, bc, parcels, start, stop, dt, midpoint, gas, saved
+                )
+                state = (u[block], v[block], d[block], T[block])
+                seen = (gas[0], gas[1], gas[2], gas[3], gas[4], gas[5])
+                droplet_pass(
+                    state, count[block], seen, dt, fuel, carrier, model, drag, heat,
+                    evaporation, exchange,
+                )  # fmt: skip
+                shortest = deposit_and_move(
+                    kind, window, win, inv_volume_dt, g, bc, h, parcels, start, stop, dt,
+                    saved, exchange, lifetime_floor,
+                )  # fmt: skip
+                lifetime = min(lifetime, shortest)
+            lifetimes[c] = lifetime
 
-    return parcel_step
+    return step_chunks
+
+
+@kernel(parallel=True)
+def chunk_windows(parcels, g, bc, dt, midpoint, reach, first, rows):
+    """The deposition window of every chunk of ``CHUNK`` parcels: its first row
+    ``first[c]`` and its number of rows ``rows[c]``, the interior rows within ``reach``
+    of the rows holding the sampling positions of its stepped parcels (none for a chunk
+    without one; taken cyclically across periodic y sides; every row when they would cover
+    the mesh; the one row in 1D)."""
+    x, y, u, v, d, _, _, status = parcels
+    ny = g.ny
+    n = x.shape[0]
+    periodic = bc[2] == SIDE_PERIODIC
+    for c in numba.prange(first.shape[0]):
+        low, high = ny, -1
+        for p in range(c * CHUNK, min((c + 1) * CHUNK, n)):
+            if (status[p] == ALIVE) & (d[p] > 0.0):
+                _, py = sampling_position(x[p], y[p], u[p], v[p], dt, midpoint, g, bc)
+                j = 0
+                if g.inv_dy != 0.0:
+                    j = containing_cell(cell_coordinate(py, g.y0, g.inv_dy, ny), ny)
+                low, high = min(low, j), max(high, j)
+        if high < 0:
+            first[c], rows[c] = 0, 0
+            continue
+        low, high = low - reach, high + reach
+        if high - low + 1 >= ny:
+            first[c], rows[c] = 0, ny
+        elif periodic:
+            first[c], rows[c] = low % ny, high - low + 1
+        else:
+            first[c] = max(low, 0)
+            rows[c] = min(high, ny - 1) - first[c] + 1
+
+
+@kernel(parallel=True)
+def add_windows(S, windows, first, offsets, g):
+    """``S += `` the chunks' windows (``chunk_windows``), each interior row summing the
+    windows that hold it in chunk order (rows shared among the threads)."""
+    gx, gy, nx, ny = g.gx, g.gy, g.nx, g.ny
+    for j in numba.prange(ny):
+        for c in range(first.shape[0]):
+            r = j - first[c]
+            if r < 0:
+                r += ny
+            if r < offsets[c + 1] - offsets[c]:
+                for k in range(N_SOURCES):
+                    target = S[k, gy + j, gx : gx + nx]
+                    source = windows[k, offsets[c] + r, gx : gx + nx]
+                    for i in range(nx):
+                        target[i] += source[i]
+
+
+@kernel(inline="always")
+def sampling_position(x, y, u, v, dt, midpoint, g, bc):
+    """Where a parcel at ``(x, y)`` with velocity ``(u, v)`` samples the gas and deposits:
+    its position, or with ``midpoint`` the predicted midpoint ``x + u dt/2`` of its path
+    (wrapped across periodic sides)."""
+    if not midpoint:
+        return x, y
+    two_d = g.inv_dy != 0.0
+    px = wrap(x + 0.5 * dt * u, g.x0, g.nx / g.inv_dx, bc[0] == SIDE_PERIODIC)
+    py = y
+    if two_d:
+        py = wrap(y + 0.5 * dt * v, g.y0, g.ny / g.inv_dy, bc[2] == SIDE_PERIODIC)
+    return px, py
 
 
 @kernel
@@ -138,20 +304,11 @@ def sample_gas(method, W, thermo, g, bc, parcels, start, stop, dt, midpoint, gas
     (LLVM vectorises it, the stencil reads becoming gathers)."""
     x, y, u, v, d, T, _, status = parcels
     x0, y0 = g.x0, g.y0
-    two_d = g.inv_dy != 0.0
-    x_wrap = bc[0] == SIDE_PERIODIC
-    y_wrap = two_d and bc[2] == SIDE_PERIODIC
-    length_x = g.nx / g.inv_dx
-    length_y = g.ny / g.inv_dy if two_d else 0.0
     R_c, R_v = thermo[0], thermo[2]
     for p in range(start, stop):
         b = p - start
         live = (status[p] == ALIVE) & (d[p] > 0.0)
-        px, py = x[p], y[p]
-        if midpoint:
-            px = wrap(px + 0.5 * dt * u[p], x0, length_x, x_wrap)
-            if two_d:
-                py = wrap(py + 0.5 * dt * v[p], y0, length_y, y_wrap)
+        px, py = sampling_position(x[p], y[p], u[p], v[p], dt, midpoint, g, bc)
         # a parcel not stepped samples at the origin (its position need not be finite)
         j0, j1, i0, i1, wy, wx = stencil(method, px if live else x0, py if live else y0, g)
         rho_g = gather(W[0], j0, j1, i0, i1, wy, wx)
@@ -174,10 +331,12 @@ def sample_gas(method, W, thermo, g, bc, parcels, start, stop, dt, midpoint, gas
 
 @kernel
 def deposit_and_move(
-    kind, S, inv_volume_dt, g, bc, h, parcels, start, stop, dt, saved, exchange, lifetime_floor
-):
+    kind, S, win, inv_volume_dt, g, bc, h, parcels, start, stop, dt, saved, exchange,
+    lifetime_floor,
+):  # fmt: skip
     """Steps 3-4 for parcels ``start:stop`` after their droplet step: deposit each stepped
-    parcel's exchanges (``exchange``, per parcel) at its sampling position, move it, mark
+    parcel's exchanges (``exchange``, per parcel) at its sampling position into the window
+    ``S`` of rows ``win`` (``coupling.deposition``), move it, mark
     it ``DEAD`` if it evaporated; put back the t_n state of the parcels not stepped.
     Returns the shortest remaining lifetime (``parcel_step``)."""
     x, y, u, v, d, T, _, status = parcels
@@ -192,7 +351,7 @@ def deposit_and_move(
         amounts = (mass, exchange[1, b] * inv_volume_dt, exchange[2, b] * inv_volume_dt,
                    exchange[3, b] * inv_volume_dt, mass)  # fmt: skip
         # components rho, rho u, rho v, rho E, rho Y; the weights are computed once
-        deposit_parcel(kind, S, amounts, saved[0, b], saved[1, b], g, bc, h)
+        deposit_parcel(kind, S, win, amounts, saved[0, b], saved[1, b], g, bc, h)
         x[p] += 0.5 * (saved[2, b] + u[p]) * dt
         if two_d:
             y[p] += 0.5 * (saved[3, b] + v[p]) * dt

@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -192,6 +193,11 @@ class Parcels:
     d = _view("d", "Droplet diameter (m).")
     T = _view("T", "Droplet temperature (K).")
     count = _view("count", "Droplets per parcel (float: fractional weights allowed).")
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """``(x, y, u, v, d, T, count, status)``, the views the parcel step takes."""
+        return self.x, self.y, self.u, self.v, self.d, self.T, self.count, self.status
 
     @property
     def cell(self) -> np.ndarray:
@@ -458,10 +464,10 @@ def _compact(x, y, u, v, d, T, count, cell, status, n, rho, removed, outflow):
     return j
 
 
-@kernel
+@kernel(parallel=True)
 def _locate(x, y, cell, x0, dx, nx, y0, dy, ny):
     """Flat cell index of every parcel, clamped into ``[0, nx) x [0, ny)``."""
-    for i in range(x.size):
+    for i in numba.prange(x.size):
         ix = int(math.floor((x[i] - x0) / dx))
         ix = min(max(ix, 0), nx - 1)
         iy = 0
@@ -485,9 +491,10 @@ def _counting_sort(cell, ncells, offsets, perm):
         fill[c] += 1
 
 
-@kernel
+@kernel(parallel=True)
 def _permute(a, perm, scratch):
     """``a[:] = a[perm]`` through ``scratch`` (no allocation)."""
-    for k in range(perm.size):
+    for k in numba.prange(perm.size):
         scratch[k] = a[perm[k]]
-    a[:] = scratch
+    for k in numba.prange(perm.size):
+        a[k] = scratch[k]

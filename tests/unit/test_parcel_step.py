@@ -1,4 +1,5 @@
-"""The fused parcel step equals its parts, and the gas receives exactly what parcels lose."""
+"""The fused parcel step equals its parts, the gas receives exactly what parcels lose, and
+the chunked deposition does not depend on the thread count."""
 
 from __future__ import annotations
 
@@ -8,14 +9,15 @@ from helpers import shipped_case
 
 from spraysolver.coupling.deposition import boundary_codes, deposit
 from spraysolver.coupling.interpolation import interpolate
-from spraysolver.coupling.models import INTERPOLATION
-from spraysolver.coupling.parcel_step import parcel_step_kernel
+from spraysolver.coupling.models import DEPOSITION, INTERPOLATION
+from spraysolver.coupling.parcel_step import CHUNK, parcel_step_kernel
 from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y
 from spraysolver.simulation import Simulation
 from spraysolver.spray.droplet import advance_droplets, resolve_models
 from spraysolver.spray.fuels import AIR, FUELS, liquid_density, liquid_enthalpy
 from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import ALIVE, DEAD
+from spraysolver.threads import set_threads
 
 FUEL = FUELS["n-heptane"]
 CODES = resolve_models("schiller-naumann", "ranz-marshall", "spalding")
@@ -110,3 +112,74 @@ def test_gas_receives_exactly_what_the_parcels_lose(deposition):
     for k, i in ((MOM_X, 1), (MOM_Y, 2), (ENERGY, 3)):
         np.testing.assert_allclose(gained[k], before[i] - after[i], rtol=1e-11)
     assert np.all(state["d"][state["status"] == DEAD] == 0.0)
+
+
+def chunked_expected(sim, state0, dt, kind, bc, h):
+    """The source array the chunked step must give: each chunk's exchanges deposited by
+    the serial ``deposit`` into a zeroed array, those arrays added up in chunk order."""
+    parts = {k: v.copy() for k, v in state0.items()}
+    n = parts["x"].size
+    gas = {}
+    for k, name in enumerate(("rho", "u", "v", "p", "Y")):
+        gas[name] = np.empty(n)
+        interpolate(sim.gas.W[k], parts["x"], parts["y"], gas[name], sim.grid.geometry, 1)
+    R = (1 - gas["Y"]) * sim.gas.thermo[0] + gas["Y"] * sim.gas.thermo[2]
+    seen = (gas["rho"], gas["u"], gas["v"], gas["p"] / (gas["rho"] * R), gas["p"], gas["Y"])
+    exchange = np.empty((5, n))
+    state = (parts["u"], parts["v"], parts["d"], parts["T"])
+    advance_droplets(state, parts["count"], seen, dt, FUEL.params, AIR.params, CODES,
+                     droplet_parameters({}), exchange)  # fmt: skip
+    scale = 1.0 / (sim.grid.cell_volume * dt)
+    total = np.zeros_like(sim.gas.source)
+    for start in range(0, n, CHUNK):
+        chunk = slice(start, start + CHUNK)
+        part = np.zeros_like(total)
+        for k, row in ((RHO, 0), (MOM_X, 1), (MOM_Y, 2), (ENERGY, 3), (RHO_Y, 0)):
+            x, y = state0["x"][chunk], state0["y"][chunk]
+            deposit(part[k], exchange[row, chunk] * scale, x, y, sim.grid.geometry, bc,
+                    DEPOSITION.code(kind), h)  # fmt: skip
+        total += part
+    return total
+
+
+@pytest.mark.parametrize(
+    ("kind", "sides", "h"),
+    [
+        ("nearest", "periodic", (1.5, 1.5)),
+        ("linear", "periodic", (1.5, 1.5)),
+        ("linear", "wall", (1.5, 1.5)),
+        ("quadratic", "outflow", (1.5, 1.5)),
+        ("epanechnikov", "periodic", (1.5, 2.5)),
+        ("epanechnikov", "wall", (1.0, 1.3)),
+        ("epanechnikov", "periodic", (2.0, 9.0)),  # wider than the 12 rows: every window is all
+        ("epanechnikov", "wall", (2.0, 7.0)),  # folded more than once
+    ],
+)
+@pytest.mark.parametrize("order", ["random", "by cell"])
+def test_chunked_deposition_is_the_chunks_added_in_order_for_any_threads(kind, sides, h, order):
+    """Several chunks of parcels (random positions, or sorted by cell as the coupled step
+    keeps them), every boundary folding, on 1 and 2 threads: the source is, bit for bit, the
+    chunks' serial deposits summed in chunk order (so it cannot depend on the thread count),
+    and the chunk windows lose nothing at the edges of the mesh."""
+    sim, dt = hot_wave(), 2e-5
+    state0 = parcels(3 * CHUNK + 1000, seed=11)
+    if order == "by cell":
+        cell = np.floor(state0["y"] * 12) * 16 + np.floor(state0["x"] * 16)
+        key = np.argsort(cell, kind="stable")
+        state0 = {k: v[key] for k, v in state0.items()}
+    bc = boundary_codes(dict.fromkeys(("x_low", "x_high", "y_low", "y_high"), sides))
+    expected = chunked_expected(sim, state0, dt, kind, bc, h)
+    kernel = parcel_step_kernel("linear", kind, CODES)
+    droplet = (FUEL.params, AIR.params, droplet_parameters({}))
+    inv_volume_dt = 1.0 / (sim.grid.cell_volume * dt)
+    for threads in (1, 2):
+        set_threads(threads)
+        state = {k: v.copy() for k, v in state0.items()}
+        S = np.zeros_like(sim.gas.source)
+        arrays = tuple(state[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
+        kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, sim.grid.geometry, bc, h, arrays,
+               dt, droplet, False, 0.0)  # fmt: skip
+        np.testing.assert_array_equal(S, expected)
+    set_threads(None)
+    if order == "by cell" and h[1] < 3:  # cell order keeps the windows to a few rows
+        assert kernel.window_rows <= 12 + 4 * (2 * (int(np.ceil(h[1])) + 1) + 2)
