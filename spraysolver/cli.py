@@ -59,6 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="continue the run in the output directory from its last checkpoint",
     )  # fmt: skip
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    run.add_argument(
+        "--threads", type=_positive_int, metavar="N",
+        help="threads of the run's kernels (default: the cores this process may use; "
+        "results are identical for every N)",
+    )  # fmt: skip
 
     validate = verbs.add_parser("validate", help="check a case directory without running it")
     validate.add_argument("case_dir", type=Path, metavar="CASE_DIR")
@@ -206,8 +211,13 @@ def _run(args: argparse.Namespace) -> int:
     from spraysolver.case.load import load_case
     from spraysolver.dirlock import DirectoryLock
     from spraysolver.output import OUTPUT_FILES
+    from spraysolver.threads import set_threads
 
     case = load_case(args.case_dir, args.overrides)
+    try:
+        set_threads(args.threads)
+    except ValueError as err:
+        raise BadInput("--threads", "", str(err)) from None
     out_dir = args.out if args.out is not None else args.case_dir / "output"
     check_out_path(out_dir, "--out")
     if args.resume and args.overwrite:

@@ -28,6 +28,7 @@ from spraysolver.output import (
     ParcelWriter,
     write_run_json,
 )
+from spraysolver.threads import threads
 
 TIME_TOLERANCE = 1e-9
 """A step that would end within this fraction of dt before an output time is stretched to it."""
@@ -329,6 +330,7 @@ class Simulation:
             "resumed_at_s": self.time if resume else None,
             "end_time_s": self.case.time.end,
             "time_step": "fixed" if self.case.time.dt is not None else f"cfl={self.case.cfl}",
+            "threads": threads(),
         }
         write_run_json(out_dir, {**record, **self._progress(t0)})
         end, interval = self.case.time.end, self.case.output_interval
