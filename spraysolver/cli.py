@@ -29,7 +29,9 @@ BENCH_WORKLOADS_HELP = """workloads:
             gas and parcel steps alone
   parcels   the block parcel step with the full droplet models in parcel-steps/s, and
             the ratio to its plain-NumPy version
-  startup   wall time of a small `spraysolver run` (sod-shock-tube) in a fresh interpreter"""
+  startup   wall time of a small `spraysolver run` (sod-shock-tube) in a fresh interpreter
+  campaign  a small fixed campaign run end to end by the scheduler, against the sum of
+            its runs' single-thread times"""
 """The workloads of ``spraysolver.bench.workloads.WORKLOADS`` for ``bench --help`` (written
 out here so that the command line does not import the benchmarks; ``tests/system/test_package.py``
 checks that every workload is named)."""
@@ -92,6 +94,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _threads(text: str) -> str | int:
+    if text == "auto":
+        return text
+    try:
+        return _positive_int(text)
+    except argparse.ArgumentTypeError:
+        message = f'must be "auto" or an integer >= 1 (got {text!r})'
+        raise argparse.ArgumentTypeError(message) from None
+
+
 def _campaign_parsers(verbs: argparse._SubParsersAction) -> None:
     """``campaign run | report | plan``."""
     campaign = verbs.add_parser("campaign", help="refinement campaigns (many runs of a case)")
@@ -103,7 +115,13 @@ def _campaign_parsers(verbs: argparse._SubParsersAction) -> None:
     )
     run.add_argument(
         "--workers", type=_positive_int, metavar="N",
-        help="runs at a time (default: the CPUs this process may use)",
+        help="runs at a time (default: the cores this process may use, over --threads if "
+        "that is a number)",
+    )  # fmt: skip
+    run.add_argument(
+        "--threads", type=_threads, metavar="N",
+        help='threads of each run, or "auto" (more for the runs that dominate the work); '
+        "default: the campaign file's threads",
     )  # fmt: skip
     where = run.add_mutually_exclusive_group()
     where.add_argument(
@@ -162,6 +180,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
     )
     from spraysolver.campaign.schema import load_campaign
     from spraysolver.case.errors import BadInput
+    from spraysolver.threads import thread_limit
 
     campaign, case_dir = load_campaign(args.campaign_file)
     path = args.campaign_file
@@ -170,13 +189,19 @@ def _campaign_run(args: argparse.Namespace) -> int:
     check_out_path(out, "--out")
     if out.exists() and not out.is_dir():
         raise BadInput(out, "", "exists and is not a directory")
-    workers = args.workers or default_workers()
+    threads = args.threads if args.threads is not None else campaign.threads
+    if threads != "auto" and threads > thread_limit():
+        where = ("--threads", "") if args.threads is not None else (path, "threads")
+        raise BadInput(*where, f"must be at most {thread_limit()}, the threads numba may "
+                          f"start here (NUMBA_NUM_THREADS) (got {threads})")  # fmt: skip
+    threads = None if threads == "auto" else threads
+    workers = args.workers or default_workers(threads)
     t0 = time.perf_counter()
     progress = Progress()
     try:
         results = run_campaign(
             campaign, case_dir, out, path.read_text(encoding="utf-8"), workers,
-            args.scheduler, args.local_cluster, progress,
+            args.scheduler, args.local_cluster, progress, threads or "auto",
         )  # fmt: skip
     except CampaignInterrupted as stop:
         print(f"spraysolver: campaign interrupted: {stop}; completed runs are kept, run "

@@ -22,17 +22,27 @@ scatter, since repeated timings on a shared machine scatter by that much), plus 
 the predicted work that lies outside what the pilot measured (a direction of the work space
 its runs did not span). ``determined`` is false when either is too large to trust the figure
 within a factor of two.
+
+Before a run, its work is estimated from its case alone (``case_work``): the steps from the
+time step of the initial state, the cells from the mesh and the parcels in flight from the
+parcel rule and the sources. ``Estimator`` turns that work into seconds for the campaign
+runner's schedule (``spraysolver.campaign.schedule``): with the coefficients fitted to the
+campaign's earlier completed runs where they determine the figure, else with
+``DEFAULT_COEFFICIENTS`` scaled to those runs (or as they are, before any run).
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import nnls
 
+from spraysolver.case.rules import outputs_of
+from spraysolver.case.schema import Case
 from spraysolver.output import RUN_FILE
 
 TERMS = ("steps", "cell_steps", "parcel_steps")
@@ -160,3 +170,77 @@ def fit(timings: list[Timing]) -> CostModel:
         startup_s=float(np.median([t.startup_s for t in timings])),
         runs=len(timings),
     )
+
+
+DEFAULT_COEFFICIENTS = np.array([1e-3, 1e-7, 5e-7])
+"""``(t_step, t_cell, t_parcel)`` in s before any run of a campaign has been timed: the fit
+to the runs of a small 1D campaign of ``cases/evaporating-cloud-1d`` on the 2-core
+development VM (1.0e-3 s per step, 4.3e-7 s per parcel-step) and a cell of the 2D gas step
+(``spraysolver bench gas``, about 1e7 cell-updates/s). Only their ratios matter to the order
+of the runs; their scale is corrected by every timed run."""
+
+DEFAULT_STARTUP_S = 0.1
+"""Start-up (numba's cache load, the first output) of a run before any has been timed (s)."""
+
+
+def case_work(case: Case) -> Work:
+    """The work ``case`` will do, estimated before it runs.
+
+    Steps: ``time.end / dt`` with ``dt`` the fixed step or the CFL step of the initial gas
+    state (acoustic and diffusive, as ``Simulation.stable_dt``; the spray's limits are not
+    known before the run), plus one shortened step per output. Parcels in flight: every
+    cloud's parcels for the whole run, an injector's parcels as they are released (evenly
+    over its duration); evaporated and escaped parcels are not subtracted (an upper bound,
+    the same for every level of a case, so the order of the runs keeps)."""
+    end = case.time.end
+    if case.time.dt is not None:
+        raw_steps = end / case.time.dt
+    else:
+        from spraysolver.case.build import build
+
+        gas = build(case).gas
+        raw_steps = end * (gas.max_signal_rate() + gas.max_diffusive_rate()) / case.cfl
+    steps = math.ceil(raw_steps) + outputs_of(case) - 1
+    cells = case.mesh.nx * (case.mesh.ny or 1)
+    in_flight = 0.0
+    if case.spray is not None:
+        per_source = case.parcels.scaling_rule().n_parcels(case.mesh.nx, case.mesh.dim)
+        released = len(case.spray.cloud) + sum(
+            _released_share(i.start, i.duration, end) for i in case.spray.injector
+        )
+        in_flight = per_source * released
+    return Work(float(steps), float(steps * cells), float(steps * in_flight))
+
+
+def _released_share(start: float, duration: float, end: float) -> float:
+    """Mean over ``[0, end]`` of the share of an injector's parcels released by then."""
+    a, b = min(max(start, 0.0), end), min(max(start + duration, 0.0), end)
+    ramp = ((b - start) ** 2 - (a - start) ** 2) / (2 * duration)
+    return (ramp + end - b) / end
+
+
+@dataclass(frozen=True)
+class Estimator:
+    """Seconds a run will take on one thread, from its estimated work."""
+
+    model: CostModel | None
+    """The fit to the campaign's timed runs, if there were any."""
+    scale: float
+    """Median measured / default-predicted steady time of those runs (1 without runs)."""
+
+    def seconds(self, work: Work) -> float:
+        """Estimated wall time of a run doing ``work``, start-up included (s)."""
+        if self.model is not None:
+            guess = self.model.predict(work)
+            if guess.determined:
+                return guess.seconds + self.model.startup_s
+        startup = self.model.startup_s if self.model is not None else DEFAULT_STARTUP_S
+        return self.scale * float(work.vector() @ DEFAULT_COEFFICIENTS) + startup
+
+
+def estimator(timings: list[Timing]) -> Estimator:
+    """The estimator of a campaign whose completed runs took ``timings`` (may be empty)."""
+    if not timings:
+        return Estimator(None, 1.0)
+    ratios = [t.seconds / float(t.work.vector() @ DEFAULT_COEFFICIENTS) for t in timings]
+    return Estimator(fit(timings), float(np.median(ratios)))

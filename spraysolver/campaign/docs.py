@@ -17,6 +17,7 @@ from pathlib import Path
 from spraysolver.campaign.schema import (
     RULES,
     SET_ALLOWED,
+    THREADS_ALLOWED,
     Campaign,
     Metric,
     ParcelRule,
@@ -204,7 +205,10 @@ def generate() -> str:
     """The whole text of ``docs/campaign-reference.md``."""
     parts = [INTRO.rstrip()]
     for model, heading in SECTIONS:
-        rows = [row.replace("dict[str, typing.Any]", SET_ALLOWED) for row in _table(model)]
+        rows = [
+            row.replace("dict[str, typing.Any]", SET_ALLOWED).replace("typing.Any", THREADS_ALLOWED)
+            for row in _table(model)
+        ]
         parts.append("\n".join([heading, "", _doc(model), "", *rows]))
     rules = "\n".join(f"- {rule}" for rule in RULES)
     parts.append(f"## Rules that involve several keys\n\n{rules}")

@@ -4,7 +4,8 @@ Every run is a pure function of (base case, overrides, seed): ``run_job`` loads 
 with ``spraysolver.case.load.load_case`` and runs ``Simulation(case).run`` into its own
 directory (``campaign.jobs`` says which runs and where), so the results do not depend on
 the executor, the number of workers or the order in which runs finish (the gathering step
-reads the files in a fixed order).
+reads the files in a fixed order). The runs start most expensive first, each with the
+threads ``campaign.schedule`` gives it.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ from collections.abc import Callable, Iterator
 from multiprocessing.connection import wait
 from pathlib import Path
 
+from spraysolver.campaign import cost
 from spraysolver.campaign.jobs import Job, JobResult, is_done, jobs_of
+from spraysolver.campaign.schedule import Planned, Schedule, duration
 from spraysolver.campaign.schema import Campaign
 from spraysolver.case.errors import BadInput
 from spraysolver.case.load import load_case
@@ -28,8 +31,9 @@ from spraysolver.dirlock import DirectoryLock
 from spraysolver.output import OUTPUT_FILES, write_run_json
 
 
-def run_job(job: Job) -> JobResult:
-    """Run one job in this process (the worker function of every executor).
+def run_job(job: Job, threads: int | None = None) -> JobResult:
+    """Run one job in this process (the worker function of every executor), its kernels on
+    ``threads`` threads (``spraysolver.threads.set_threads``; ``None`` leaves them as they are).
 
     Outputs of an earlier, unfinished attempt are removed first; the run directory is
     locked while the run goes (``spraysolver.dirlock``). A failure of any kind is returned,
@@ -37,10 +41,13 @@ def run_job(job: Job) -> JobResult:
     SIGTERM is returned as ``interrupted`` (its checkpoint is written; the campaign stops).
     """
     from spraysolver.simulation import Interrupted, RunFailure, Simulation
+    from spraysolver.threads import set_threads
 
     out = Path(job.out_dir)
     t0 = wallclock.perf_counter()
     try:
+        if threads is not None:
+            set_threads(threads)
         out.mkdir(parents=True, exist_ok=True)
         with DirectoryLock(out, "campaign run"):
             for name in OUTPUT_FILES:
@@ -100,37 +107,57 @@ class _RaiseOnSignal:
             signal.signal(sig, handler)
 
 
-def default_workers() -> int:
-    """CPUs this process may use: each run is one single-threaded process."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+def default_workers(threads: int | None = None) -> int:
+    """Runs at a time by default: the usable cores (``spraysolver.threads.usable_cores``),
+    over ``threads`` when every run has that many."""
+    from spraysolver.threads import usable_cores
+
+    return max(1, usable_cores() // (threads or 1))
 
 
 def execute(
-    jobs: list[Job],
-    workers: int = 1,
+    schedule: Schedule,
     scheduler: str | None = None,
     local_cluster: bool = False,
 ) -> Iterator[JobResult]:
-    """Run ``jobs`` and yield each result as it finishes.
+    """Run the pending runs of ``schedule`` and yield each result as it finishes.
 
-    One worker and no dask: in this process, in order. Several workers: a pool of
-    ``spawn`` worker processes (no state inherited from this process, no fork after
-    numba's threads; ``_pool``). ``scheduler`` (an address such as ``tcp://host:8786``) or
-    ``local_cluster``: ``dask.distributed``, one single-threaded worker process per run
-    slot; the workers must see the same file system. A run stopped by a signal raises
-    ``CampaignInterrupted`` after it is yielded (in the caller's main thread, SIGINT and
-    SIGTERM raise it wherever the campaign is, see ``run_campaign``).
+    One worker and no dask: in this process, one after the other. Several workers: a pool
+    of ``spawn`` worker processes (no state inherited from this process, no fork after
+    numba's threads; ``_pool``). In both, the runs start in the schedule's order with its
+    threads. ``scheduler`` (an address such as ``tcp://host:8786``) or ``local_cluster``:
+    ``dask.distributed``, one single-threaded worker process per run slot, the runs
+    submitted with decreasing priority in the schedule's order (the workers must see the
+    same file system; dask places the runs, so each gets one thread unless the schedule
+    fixes them). A run stopped by a signal raises ``CampaignInterrupted`` after it is
+    yielded (in the caller's main thread, SIGINT and SIGTERM raise it wherever the campaign
+    is, see ``run_campaign``).
     """
     if scheduler is not None or local_cluster:
-        results = _dask(jobs, workers, scheduler)
-    elif workers <= 1:
-        results = (run_job(job) for job in jobs)
+        results = _dask(schedule, scheduler)
+    elif schedule.workers <= 1:
+        results = _in_process(schedule)
     else:
-        results = _pool(jobs, workers)
+        results = _pool(schedule)
     for result in results:
         yield result
         if result.status == "interrupted":
             raise CampaignInterrupted(result.signal or signal.SIGTERM)
+
+
+def _in_process(schedule: Schedule) -> Iterator[JobResult]:
+    """Run the schedule's runs in this process, one after the other; the kernels' threads
+    are put back as they were afterwards."""
+    from spraysolver.threads import set_threads, threads
+
+    before = threads()
+    try:
+        while (item := schedule.start(1, wallclock.monotonic())) is not None:
+            result = run_job(*item)
+            schedule.finish(result)
+            yield result
+    finally:
+        set_threads(before)
 
 
 POOL_ATTEMPTS = 3
@@ -157,11 +184,12 @@ def _die_with_parent(parent: int) -> None:
 
 
 def _worker(connection, parent: int) -> None:
-    """A pool worker: run the jobs sent to it, one at a time, until told to stop."""
+    """A pool worker: run the ``(job, threads)`` sent to it, one at a time, until told to
+    stop."""
     _die_with_parent(parent)
     try:
-        while (job := connection.recv()) is not None:
-            result = run_job(job)
+        while (item := connection.recv()) is not None:
+            result = run_job(*item)
             connection.send(result)
             if result.status == "interrupted":
                 break  # a signal reached this worker: it stops with its driver
@@ -195,39 +223,47 @@ class _Slot:
         self.connection.close()
 
 
-def _pool(jobs: list[Job], workers: int) -> Iterator[JobResult]:
-    """Run ``jobs`` on ``workers`` ``spawn`` processes, each fed one job at a time over
-    its own pipe. A worker that dies (its process sentinel fires with no result) costs
-    only its own run an attempt: the run goes back to the queue, up to ``POOL_ATTEMPTS``
-    times (a run that kills its worker every time is then recorded as failed), a new
-    worker takes the dead one's place, and the other workers carry on. Workers die with
-    the driver (``_die_with_parent``); if the driver is interrupted (an exception, such as
-    ``CampaignInterrupted``, reaches here), busy workers get SIGTERM, checkpoint their run
-    and exit, idle ones are told to stop, and the exception goes on."""
+def _pool(schedule: Schedule) -> Iterator[JobResult]:
+    """Run the schedule's runs on ``schedule.workers`` ``spawn`` processes, each fed one
+    ``(job, threads)`` at a time over its own pipe, in the schedule's order; a worker stays
+    idle while the schedule has no free core for the next run. A worker that dies (its
+    process sentinel fires with no result) costs only its own run an attempt: the run goes
+    back among the pending runs, up to ``POOL_ATTEMPTS`` times (a run that kills its worker
+    every time is then recorded as failed), a new worker takes the dead one's place, and the
+    other workers carry on. Workers die with the driver (``_die_with_parent``); if the
+    driver is interrupted (an exception, such as ``CampaignInterrupted``, reaches here),
+    busy workers get SIGTERM, checkpoint their run and exit, idle ones are told to stop, and
+    the exception goes on."""
     context = multiprocessing.get_context("spawn")
-    attempts = dict.fromkeys((job.label for job in jobs), 0)
-    queue = list(reversed(jobs))
-    slots = [_Slot(context) for _ in range(min(workers, len(jobs)))]
+    attempts = dict.fromkeys((job.label for job in schedule.order()), 0)
+    slots = [_Slot(context) for _ in range(min(schedule.workers, len(attempts)))]
     try:
-        while queue or any(slot.job is not None for slot in slots):
+        while schedule.pending or any(slot.job is not None for slot in slots):
             for n, slot in enumerate(slots):
-                if slot.job is None and queue:
-                    if not slot.process.is_alive():  # died while idle: nothing to charge
-                        slot.connection.close()
-                        slots[n] = slot = _Slot(context)
-                    try:
-                        slot.connection.send(queue[-1])
-                    except OSError:  # died just now; the next pass replaces it
-                        continue
-                    slot.job = queue.pop()
+                if slot.job is not None:
+                    continue
+                if not slot.process.is_alive():  # died while idle: nothing to charge
+                    slot.connection.close()
+                    slots[n] = slot = _Slot(context)
+                idle = sum(s.job is None for s in slots)
+                item = schedule.start(idle, wallclock.monotonic())
+                if item is None:
+                    break
+                try:
+                    slot.connection.send(item)
+                except OSError:  # died just now; the next pass replaces it
+                    schedule.requeue(item[0])
+                    continue
+                slot.job = item[0]
             busy = [slot for slot in slots if slot.job is not None]
             if not busy:
                 continue
             ready = wait([s.connection for s in busy] + [s.process.sentinel for s in busy])
             for slot in busy:
                 if slot.connection in ready or slot.process.sentinel in ready:
-                    result = _receive(slot, attempts, queue)
+                    result = _receive(slot, attempts, schedule)
                     if result is not None:
+                        schedule.finish(result)
                         yield result
     finally:
         deadline = wallclock.monotonic() + SHUTDOWN_S
@@ -235,9 +271,9 @@ def _pool(jobs: list[Job], workers: int) -> Iterator[JobResult]:
             slot.stop(deadline)
 
 
-def _receive(slot: _Slot, attempts: dict[str, int], queue: list[Job]) -> JobResult | None:
+def _receive(slot: _Slot, attempts: dict[str, int], schedule: Schedule) -> JobResult | None:
     """The result a worker sent, or, when the worker died, None after putting its job back
-    (a failed result once the job used up its attempts)."""
+    in the schedule (a failed result once the job used up its attempts)."""
     job = slot.job
     try:
         if slot.connection.poll():
@@ -251,7 +287,7 @@ def _receive(slot: _Slot, attempts: dict[str, int], queue: list[Job]) -> JobResu
     slot.job = None
     attempts[job.label] += 1
     if attempts[job.label] < POOL_ATTEMPTS:
-        queue.append(job)
+        schedule.requeue(job)
         return None
     return JobResult(
         job.label, "failed",
@@ -267,7 +303,7 @@ def _result(future, job: Job) -> JobResult:
         return JobResult(job.label, "failed", f"worker lost: {type(err).__name__}: {err}")
 
 
-def _dask(jobs: list[Job], workers: int, scheduler: str | None) -> Iterator[JobResult]:
+def _dask(schedule: Schedule, scheduler: str | None) -> Iterator[JobResult]:
     from distributed import Client, LocalCluster, as_completed
 
     if scheduler is not None:
@@ -275,14 +311,22 @@ def _dask(jobs: list[Job], workers: int, scheduler: str | None) -> Iterator[JobR
         cluster = None
     else:
         cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-        )
+            n_workers=schedule.workers, threads_per_worker=1, processes=True,
+            dashboard_address=None,
+        )  # fmt: skip
         client = Client(cluster)
+    jobs = schedule.order()
+    threads = schedule.threads or 1
     futures = {}
     try:
-        futures = {client.submit(run_job, job, key=job.label, pure=False): job for job in jobs}
+        for n, job in enumerate(jobs):
+            future = client.submit(run_job, job, threads, key=job.label, pure=False,
+                                   priority=len(jobs) - n)  # fmt: skip
+            futures[future] = job
         for future in as_completed(list(futures)):
-            yield _result(future, futures[future])
+            result = _result(future, futures[future])
+            schedule.finish(result)
+            yield result
     finally:
         if futures:  # an interrupted campaign: nothing more runs on the cluster
             client.cancel(list(futures))
@@ -299,18 +343,25 @@ def run_campaign(
     workers: int = 1,
     scheduler: str | None = None,
     local_cluster: bool = False,
-    report: Callable[[JobResult, int, int], None] | None = None,
+    report: Callable[[JobResult, int, int, float | None], None] | None = None,
+    threads: int | str | None = None,
 ) -> list[JobResult]:
     """Run every job not already done, then write ``out/campaign.nc``; return all results.
 
-    ``report(result, done, total)`` is called once per run (skipped ones included).
-    ``out`` is locked for the campaign's lifetime (``spraysolver.dirlock``): a second
-    campaign or run there is refused. SIGINT or SIGTERM in the main thread raises
-    ``CampaignInterrupted`` once the running runs have checkpointed and stopped; completed
-    runs stay valid, and calling this again continues.
+    The runs start most expensive first, with ``threads`` threads each (``"auto"``: the
+    allotment of ``campaign.schedule``; ``None``: the campaign file's ``threads``).
+    ``report(result, done, total, seconds_left)`` is called once per run (skipped ones
+    included; ``seconds_left`` is the estimated wall time to the end, ``None`` before the
+    runs are estimated). ``out`` is locked for the campaign's lifetime
+    (``spraysolver.dirlock``): a second campaign or run there is refused. SIGINT or SIGTERM
+    in the main thread raises ``CampaignInterrupted`` once the running runs have
+    checkpointed and stopped; completed runs stay valid, and calling this again continues.
     """
     from spraysolver.campaign.gather import write_campaign_nc
+    from spraysolver.threads import usable_cores
 
+    threads = campaign.threads if threads is None else threads
+    fixed = None if threads == "auto" else int(threads)
     out.mkdir(parents=True, exist_ok=True)
     with DirectoryLock(out, "campaign"), _RaiseOnSignal():
         jobs = jobs_of(campaign, case_dir, out)
@@ -320,17 +371,37 @@ def run_campaign(
             if is_done(job):
                 results.append(JobResult(job.label, "skipped"))
                 if report is not None:
-                    report(results[-1], len(results), len(jobs))
+                    report(results[-1], len(results), len(jobs), None)
             else:
                 pending.append(job)
         check_disk(pending, out, workers)
-        for result in execute(pending, workers, scheduler, local_cluster):
+        dask = scheduler is not None or local_cluster
+        schedule = Schedule(plan_runs(pending, out), workers, usable_cores(),
+                            fixed or (1 if dask else None))  # fmt: skip
+        for result in execute(schedule, scheduler, local_cluster):
             results.append(result)
             if report is not None:
-                report(result, len(results), len(jobs))
+                left = schedule.seconds_left(wallclock.monotonic())
+                report(result, len(results), len(jobs), left)
         failed = {r.label: r.reason for r in results if r.status == "failed"}
         write_campaign_nc(campaign, case_dir, out, jobs, failed, campaign_text)
     return results
+
+
+def plan_runs(jobs: list[Job], out: Path) -> list[Planned]:
+    """Each run with its estimated wall time on one thread: its work from its case
+    (``cost.case_work``, once per (rule, level): the seed does not change it) at the
+    seconds per unit of work of the campaign's runs completed before (``cost.estimator``)."""
+    timings = cost.read_timings(out)
+    estimate = cost.estimator(timings)
+    works: dict[tuple[str, str, int], cost.Work] = {}
+    planned = []
+    for job in jobs:
+        key = (job.group, job.rule, job.nx)
+        if key not in works:
+            works[key] = cost.case_work(load_case(job.case_dir, list(job.overrides)))
+        planned.append(Planned(job, estimate.seconds(works[key])))
+    return planned
 
 
 def check_disk(jobs: list[Job], out: Path, workers: int = 1) -> None:
@@ -363,7 +434,8 @@ def check_disk(jobs: list[Job], out: Path, workers: int = 1) -> None:
 
 
 class Progress:
-    """A tqdm bar on an interactive terminal, else one line per finished run on stdout."""
+    """A tqdm bar on an interactive terminal, else one line per finished run on stdout;
+    both show the runs done of the total and the estimated time left."""
 
     def __init__(self, stream=None) -> None:
         self.stream = stream or sys.stdout
@@ -373,10 +445,12 @@ class Progress:
 
             self.bar = tqdm(unit="run", desc="campaign")
 
-    def __call__(self, result: JobResult, done: int, total: int) -> None:
-        """Show one finished (or skipped) run."""
+    def __call__(self, result: JobResult, done: int, total: int, left: float | None) -> None:
+        """Show one finished (or skipped) run, and the estimated time ``left`` (s)."""
+        eta = "" if left is None or done == total else f"about {duration(left)} left"
         if self.bar is not None:
             self.bar.total = total
+            self.bar.set_postfix_str(eta, refresh=False)
             self.bar.update(1)
             if result.status == "failed":
                 self.bar.write(f"failed {result.label}: {result.reason}")
@@ -386,6 +460,8 @@ class Progress:
             line += f" in {result.wall_time_s:.2f} s"
         elif result.status == "failed":
             line += f": {result.reason}"
+        if eta:
+            line += f"; {eta}"
         print(line, file=self.stream, flush=True)
 
     def close(self) -> None:

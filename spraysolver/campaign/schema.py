@@ -49,6 +49,10 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 SET_ALLOWED = 'a table of case keys and values, e.g. {"time.end" = 1e-3}'
 """What a ``set`` table accepts (its type, ``dict[str, Any]``, has no schema words)."""
 
+THREADS_ALLOWED = '"auto" or an integer >= 1'
+"""What ``threads`` accepts (checked by ``_check_consistency``: its type is ``Any``, since the
+schema words have no union of a string and a number)."""
+
 
 def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     """``{"time": {"end": 1}}`` and ``{"time.end": 1}`` both mean ``{"time.end": 1}``."""
@@ -166,6 +170,11 @@ class Campaign(_WithSet):
         1, description="seeds are first_seed .. first_seed + n - 1 (raise it to add seeds later)"
     )
     set: Overrides = Field({}, description="case overrides applied to every run, dotted keys")
+    threads: Any = Field(
+        "auto",
+        description='threads of each run: "auto" (more for the runs that dominate the work,'
+        " within the usable cores) or the same number for every run; not part of a run's case",
+    )
     rule: Annotated[list[ParcelRule], Field(min_length=1)] = Field(
         description="the parcel rules compared, see [[rule]]"
     )
@@ -266,6 +275,9 @@ def run_overrides(campaign: Campaign, rule: ParcelRule, nx: int, seed: int, dim:
 
 def _check_consistency(campaign: Campaign, case_dir: Path) -> None:
     """Rules that involve several keys; raise ``ConfigError`` (without file) on the first."""
+    threads = campaign.threads
+    if threads != "auto" and not (type(threads) is int and 1 <= threads <= 2**31 - 1):
+        raise ConfigError("", "threads", f"must be {THREADS_ALLOWED} (got {toml_value(threads)})")
     levels = campaign.levels
     if any(b <= a for a, b in zip(levels, levels[1:], strict=False)):
         raise ConfigError("", "levels", f"must increase strictly (got {toml_value(levels)})")

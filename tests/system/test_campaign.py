@@ -165,7 +165,7 @@ def test_interrupted_campaign_resumes_without_running_anything_twice(tmp_path):
     class Killed(Exception):
         pass
 
-    def kill_after_three(result, done, total):
+    def kill_after_three(result, done, total, left):
         if done == 3:
             raise Killed
 
@@ -174,8 +174,9 @@ def test_interrupted_campaign_resumes_without_running_anything_twice(tmp_path):
     first = _stamps(out)
     assert len(first) == 3 and not (out / "campaign.nc").exists()
     # one finished run whose record was lost mid-write counts as not done, and reruns
-    victim = out / "runs" / "b1" / "nx16" / "seed1"
-    assert str(victim.relative_to(out)) in first
+    # (the runs start most expensive first: the two references, then a 32-cell run)
+    label = next(label for label in sorted(first) if label.startswith("runs/"))
+    victim = out / label
     record = json.loads((victim / "run.json").read_text())
     (victim / "run.json").write_text(json.dumps({**record, "status": "running"}))
 
@@ -183,10 +184,10 @@ def test_interrupted_campaign_resumes_without_running_anything_twice(tmp_path):
     statuses = {r.label: r.status for r in results}
     assert sum(s == "skipped" for s in statuses.values()) == 2
     assert sum(s == "completed" for s in statuses.values()) == RUNS - 2
-    assert statuses["runs/b1/nx16/seed1"] == "completed"
+    assert statuses[label] == "completed"
     second = _stamps(out)
-    for label, stamp in first.items():
-        assert (second[label] == stamp) == (label != "runs/b1/nx16/seed1"), label
+    for done, stamp in first.items():
+        assert (second[done] == stamp) == (done != label), done
     assert len(second) == RUNS
     # a third call finds everything done
     assert all(r.status == "skipped" for r in run(path, out))
