@@ -172,14 +172,14 @@ def fit(timings: list[Timing]) -> CostModel:
     )
 
 
-DEFAULT_COEFFICIENTS = np.array([1e-3, 1e-7, 5e-7])
-"""``(t_step, t_cell, t_parcel)`` in s before any run of a campaign has been timed: the fit
-to the runs of a small 1D campaign of ``cases/evaporating-cloud-1d`` on the 2-core
-development VM (1.0e-3 s per step, 4.3e-7 s per parcel-step) and a cell of the 2D gas step
-(``spraysolver bench gas``, about 1e7 cell-updates/s). Only their ratios matter to the order
-of the runs; their scale is corrected by every timed run."""
+DEFAULT_COEFFICIENTS = np.array([3e-4, 1e-7, 3e-7])
+"""``(t_step, t_cell, t_parcel)`` in s before any run of a campaign has been timed: tiny
+runs of ``cases/evaporating-cloud-1d`` on the 2-core development VM (3e-4 s per 1D coupled
+step, 3e-7 s per parcel-step of the full droplet models, ``tests/unit/test_cost_estimate.py``)
+and a cell of the 2D gas step (``spraysolver bench gas``, about 1e7 cell-updates/s). Only
+their ratios matter to the order of the runs; their scale is corrected by every timed run."""
 
-DEFAULT_STARTUP_S = 0.1
+DEFAULT_STARTUP_S = 0.05
 """Start-up (numba's cache load, the first output) of a run before any has been timed (s)."""
 
 
@@ -200,7 +200,7 @@ def case_work(case: Case) -> Work:
 
         gas = build(case).gas
         raw_steps = end * (gas.max_signal_rate() + gas.max_diffusive_rate()) / case.cfl
-    steps = math.ceil(raw_steps) + outputs_of(case) - 1
+    steps = math.ceil(raw_steps * (1 - 1e-9)) + outputs_of(case) - 1  # 1e-4 / 1e-6 > 100
     cells = case.mesh.nx * (case.mesh.ny or 1)
     in_flight = 0.0
     if case.spray is not None:

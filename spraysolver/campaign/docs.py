@@ -37,7 +37,7 @@ A campaign refines one case under several parcel-scaling rules, with an ensemble
 per rule and level, and measures the error against a finer, better-sampled reference
 (docs/theory.md). It is a [TOML](https://toml.io) file:
 
-    spraysolver campaign run CAMPAIGN.toml [--out DIR] [--workers N]
+    spraysolver campaign run CAMPAIGN.toml [--out DIR] [--workers N] [--threads N|auto]
                              [--scheduler ADDRESS | --local-cluster]
     spraysolver campaign report DIR [--deterministic-order Q] [--bootstrap B]
     spraysolver campaign plan DIR --order P [--target-error E] [--at-nx NX] [--levels NX ...]
@@ -59,14 +59,33 @@ factor) and `seed`. Runs go to `DIR/runs/<rule>/nx<NX>/seed<S>/` and the referen
 file); each holds the usual `fields.nc` and `run.json`. Each run is a pure function of its
 case and seed, so the results are bit-identical whatever executor and worker count.
 
-- **Executors.** `--workers N` runs at a time, by default the CPUs the process may use (each
-  run is a single-threaded process; on a machine shared with others, give a smaller `N`).
+- **Executors.** `--workers N` runs at a time, by default the cores the process may use
+  (its CPU affinity mask, at most `NUMBA_NUM_THREADS`; with a fixed number of threads per
+  run, those cores over the threads; on a machine shared with others, give a smaller `N`).
   With one worker the runs go in this process, one after the other; with more, a process
   pool of `N` `spawn` worker processes that die with the campaign process (even on
   `kill -9`). `--local-cluster` runs on a `dask.distributed` LocalCluster of `N`
   single-threaded workers, `--scheduler tcp://host:8786` on an existing dask cluster whose
   workers see the same file system. `DIR` is locked while the campaign runs: a second
   campaign or `spraysolver run` there is refused (exit status 2).
+- **Order.** Before anything runs, each pending run's cost is estimated from its case: the
+  steps (`time.end` over the fixed `time.dt` or the CFL step of the initial gas state),
+  the cells and the parcels in flight (the parcel rule's number for every cloud, an
+  injector's as it releases them), at seconds per step, cell-step and parcel-step fitted
+  to the campaign's runs completed before (as `campaign plan` does), or at default
+  figures before any. The runs start most expensive first (longest processing time), with
+  every executor (dask is given them in that order, with decreasing priority).
+- **Threads.** `threads` (below) or `--threads` sets the threads of each run's kernels.
+  `"auto"` (the default) gives a run about to start `ceil(C e / R - 0.15)` threads, `C` the
+  usable cores, `e` its estimated time and `R` that of every run not yet finished, at least
+  one and at most the cores the running runs leave free: a run that would hold up the end of
+  the campaign on one thread gets more, the tail of small runs one each. A run that takes
+  the last idle worker (so, with one worker, every run), or is the last run, gets every free
+  core. The threads of the running runs never exceed the usable cores (or `--workers`, if
+  larger); a run waits for cores to free up. On dask, `"auto"` means one thread per run. A
+  number gives every run that many threads. The threads are not part of a run's case: a
+  campaign run again with other threads or workers skips the completed runs, and the
+  results are the same bit for bit.
 - **Resuming.** A run whose `run.json` says `completed` and whose `fields.nc` opens and holds
   the case the campaign asks for (its `case_toml` attribute) is not run again: a killed
   campaign resumes, and an edited campaign reruns exactly the runs it changed.
@@ -78,7 +97,10 @@ case and seed, so the results are bit-identical whatever executor and worker cou
   at the end. Its metrics are NaN. A pool worker that dies (killed by the OS or a user)
   costs only the run it was running one of its 3 attempts. A metric that is NaN in every
   completed run is reported by `campaign run` (a warning) and refused by `campaign report`.
-- **Progress.** A bar on an interactive terminal, else one line per finished run.
+- **Progress.** A bar on an interactive terminal, else one line per finished run; both show
+  the runs done of the total and the estimated time left (the estimates of the runs not
+  finished over the runs at a time, corrected by the measured wall times of the finished
+  ones).
 
 ## What `campaign.nc` holds
 
