@@ -27,6 +27,7 @@ from types import ModuleType
 
 import numpy as np
 
+from spraysolver.bench.campaign import campaign_workload
 from spraysolver.bench.common import (
     BENCH_CASES,
     EXIT_BAD_INPUT,
@@ -607,6 +608,7 @@ WORKLOADS: dict[str, Callable[[], Iterator[Result]]] = {
     "coupled": coupled_workload,
     "parcels": parcels_workload,
     "startup": startup_workload,
+    "campaign": campaign_workload,
 }
 """Command-line name of each workload and the function that measures it."""
 
