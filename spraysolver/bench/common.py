@@ -120,7 +120,6 @@ def machine_info() -> dict[str, object]:
         "cpu_model": cpu,
         "cpu_count": os.cpu_count(),
         "cpu_usable": usable,
-        "threads": 1,
         "python_version": platform.python_version(),
         "numpy_version": np.__version__,
         "numba_version": numba.__version__,

@@ -93,7 +93,8 @@ def coupled_workload(
     timers: dict[str, float] = defaultdict(float)
     gas, spray, coupler = sim.gas, sim.spray, sim.coupler
     gas.advance = _timed("gas", gas.advance, timers)
-    coupler._kernel = _timed("parcels", coupler._kernel, timers)
+    coupler._kernel.advance = _timed("parcels", coupler._kernel.advance, timers)
+    spray.parcels.sort_by_cell = _timed("sort", spray.parcels.sort_by_cell, timers)
     spray.apply_boundaries = _timed("boundaries", spray.apply_boundaries, timers)
     spray.inject = _timed("injection", spray.inject, timers)
     walls, parcel_steps = [], 0
@@ -105,6 +106,7 @@ def coupled_workload(
         walls.append(time.perf_counter() - t0)
         parcel_steps += n
     total = sum(walls)
+    timers["parcels"] -= timers["sort"]  # the sort is timed inside the parcel step
     step_s = median_spread(walls)
     split = {f"split_{k}": v / total for k, v in sorted(timers.items())}
     split["split_other"] = 1.0 - sum(split.values())
@@ -115,7 +117,8 @@ def coupled_workload(
     p = spray.parcels
     A = np.zeros_like(gas.U[0])
     amounts = np.ones(p.n)
-    args = (coupler._grid, coupler._bc, DEPOSITION.code(sim.case.coupling.deposition), coupler._h)
+    kind = DEPOSITION.code(sim.case.coupling.deposition)
+    args = (sim.grid.geometry, coupler._bc, kind, coupler._h)
     deposit(A, amounts, p.x, p.y, *args)  # compile / load
     t0 = time.perf_counter()
     for _ in range(5):  # the five source components
@@ -177,7 +180,7 @@ def _standalone_parcels(sim, dt: float, steps: int) -> float:
         parcels = (p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status)
         droplet = (spray.fuel_params, spray.carrier_params, spray.model_params)
         kernel(
-            W, sim.gas.thermo, S, 1.0 / (sim.grid.cell_volume * dt), sim.coupler._grid,
+            W, sim.gas.thermo, S, 1.0 / (sim.grid.cell_volume * dt), sim.grid.geometry,
             sim.coupler._bc, sim.coupler._h, parcels, dt, droplet, True, 0.0,
         )  # fmt: skip
         times.append(time.perf_counter() - t0)

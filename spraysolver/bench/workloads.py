@@ -459,7 +459,7 @@ def parcels_workload(
     from spraysolver.spray.droplet import resolve_models
     from spraysolver.spray.fuels import AIR, FUELS
     from spraysolver.spray.models import droplet_parameters
-    from spraysolver.spray.parcels import Parcels
+    from spraysolver.spray.parcels import FLOAT_FIELDS, SORT_BYTES_PER_PARCEL, Parcels
 
     gas, state0, dt = parcel_case(nx, ny, n_parcels)
     kernel = parcel_step_kernel("linear", "linear", resolve_models(*PARCEL_MODELS))
@@ -469,6 +469,10 @@ def parcels_workload(
     droplet = (fuel, carrier, droplet_parameters({}))
     S = np.zeros_like(gas.source)
     scale = 1.0 / (gas.grid.cell_volume * dt)
+    store = Parcels(n_parcels)
+    store.add(*(state0[k] for k in FLOAT_FIELDS))
+    store.sort_by_cell(gas.grid)  # the coupled step keeps the parcels near cell order
+    state0 = dict(zip((*FLOAT_FIELDS, "status"), (a.copy() for a in store.arrays), strict=True))
 
     def wrap(state):
         # periodic wrap, as Parcels.apply_boundaries does after every step
@@ -476,10 +480,17 @@ def parcels_workload(
         np.mod(state["y"], 1.0, out=state["y"])
 
     def step(state):
-        parcels = tuple(state[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
-        kernel(gas.W, gas.thermo, S, scale, grid_args, bc, (1.0, 1.0), parcels, dt, droplet,
-               False, 0.0)  # fmt: skip
+        # the store's arrays are the state's, so a sort the step makes is the state's too
+        kernel.advance(state["store"], gas.grid, gas.W, gas.thermo, S, scale, bc, (1.0, 1.0),
+                       dt, droplet, False, 0.0)  # fmt: skip
         wrap(state)
+
+    def fresh():
+        state = {"store": store}
+        store.n = 0
+        store.add(*(state0[k] for k in FLOAT_FIELDS))
+        state.update(zip((*FLOAT_FIELDS, "status"), store.arrays, strict=True))
+        return state
 
     baseline, unavailable = parcel_numpy_baseline()
 
@@ -490,37 +501,41 @@ def parcels_workload(
                              carrier)  # fmt: skip
         wrap(state)
 
-    def rates_of(advance, n_steps):
+    def rates_of(advance, n_steps, start):
         rates = []
         for _ in range(repeats):
-            state = {k: v.copy() for k, v in state0.items()}
+            state = start()
             t0 = time.perf_counter()
             for _ in range(n_steps):
                 advance(state)
             rates.append(n_parcels * n_steps / (time.perf_counter() - t0))
         return median_spread(rates)
 
+    def copied():
+        return {k: v.copy() for k, v in state0.items()}
+
     start = time.perf_counter()
-    step({k: v.copy() for k, v in state0.items()})
+    step(fresh())
     warmup = time.perf_counter() - start
-    stats = rates_of(step, steps)
+    stats = rates_of(step, steps, fresh)
+    window_bytes = kernel.window_rows * S.shape[2] * 5 * 8
 
     base = dict.fromkeys(("median", "min", "max", "spread"))
     max_diff = None
     if baseline is not None:
         S.fill(0.0)
-        numba_state = {k: v.copy() for k, v in state0.items()}
+        numba_state = fresh()
         step(numba_state)
         numba_S = S.copy()
         S.fill(0.0)
-        numpy_state = {k: v.copy() for k, v in state0.items()}
+        numpy_state = copied()
         baseline_step(numpy_state)  # also the baseline's warm-up
         diffs = [np.abs(numpy_state[k] - numba_state[k]).max() / np.abs(numba_state[k]).max()
                  for k in ("u", "v", "d", "T", "x", "y")]  # fmt: skip
         interior = gas.interior(numba_S)
         diffs.append(_max_relative_difference(interior, gas.interior(S)))
         max_diff = float(max(diffs))
-        base = rates_of(baseline_step, baseline_steps)
+        base = rates_of(baseline_step, baseline_steps, copied)
     ratio = stats["median"] / base["median"] if base["median"] else None
     bandwidth = memory_bandwidth()
     bound_ns = PARCEL_BYTES_MOVED / bandwidth * 1e9
@@ -531,6 +546,10 @@ def parcels_workload(
         "ns_per_parcel_step": 1e9 / stats["median"], "warmup_s": warmup,
         "models": "linear interpolation + " + " + ".join(PARCEL_MODELS) + " + linear deposition",
         "bytes_state_per_parcel": Parcels.BYTES_PER_PARCEL,
+        "bytes_sort_per_parcel": SORT_BYTES_PER_PARCEL,
+        "bytes_windows_per_parcel": window_bytes / n_parcels,
+        "bytes_per_parcel": Parcels.BYTES_PER_PARCEL + SORT_BYTES_PER_PARCEL
+        + window_bytes / n_parcels,
         "bytes_moved_per_parcel_step": PARCEL_BYTES_MOVED,
         "memory_bandwidth_GBps": bandwidth / 1e9, "bandwidth_bound_ns": bound_ns,
         "times_bandwidth_bound": 1e9 / stats["median"] / bound_ns,
@@ -546,6 +565,9 @@ def parcels_workload(
     text = (
         f"parcels {n_parcels:.0e} on {nx}x{ny}: {stats['median'] / 1e6:.3g} M parcel-steps/s "
         f"({record['ns_per_parcel_step']:.0f} ns per parcel-step; {record['models']}); "
+        f"{record['bytes_per_parcel']:.0f} B per parcel (state {Parcels.BYTES_PER_PARCEL}, "
+        f"sort {SORT_BYTES_PER_PARCEL}, deposition windows "
+        f"{record['bytes_windows_per_parcel']:.1f}); "
     )
     if ratio is not None:
         text += (
@@ -613,6 +635,43 @@ WORKLOADS: dict[str, Callable[[], Iterator[Result]]] = {
 """Command-line name of each workload and the function that measures it."""
 
 
+THREADED = ("gas", "parcels", "coupled")
+"""Workloads measured once per thread count, 1 to ``usable_cores()``."""
+SPEEDUP_TARGET = 1.8
+"""Issue target: two threads at least this times one thread (gas on 512 x 512, parcels)."""
+
+
+def threaded(workload: Callable[[], Iterator[Result]]) -> Iterator[Result]:
+    """``workload`` on 1, 2, ... ``usable_cores()`` threads, each record with its
+    ``threads``, and from 2 threads on its ``speedup`` over the one-thread value of the same
+    configuration (``nx``, ``ny``, ``n_parcels``) measured earlier in this run and the
+    ``parallel_efficiency`` (speedup / threads)."""
+    from spraysolver.threads import set_threads, usable_cores
+
+    single: dict[tuple, float] = {}
+    try:
+        for n in range(1, usable_cores() + 1):
+            set_threads(n)
+            for result in workload():
+                record = {**result.record, "threads": n}
+                key = tuple(record.get(k) for k in ("nx", "ny", "n_parcels"))
+                value = record.get("value")
+                text = f"{result.text}; {n} thread{'s' if n > 1 else ''}"
+                if n == 1:
+                    single[key] = value
+                elif value and single.get(key):
+                    speedup = value / single[key]
+                    record.update({
+                        "speedup": speedup, "parallel_efficiency": speedup / n,
+                        "target_speedup": SPEEDUP_TARGET if n == 2 else None,
+                        "meets_speedup_target": speedup >= SPEEDUP_TARGET if n == 2 else None,
+                    })  # fmt: skip
+                    text += f": {speedup:.2f}x one thread, efficiency {speedup / n:.0%}"
+                yield Result(record, text)
+    finally:
+        set_threads(None)
+
+
 def run_benchmarks(workloads: list[str], as_json: bool = False) -> int:
     """Run the named workloads (all if none) and print one line per result; exit status.
 
@@ -631,7 +690,9 @@ def run_benchmarks(workloads: list[str], as_json: bool = False) -> int:
     status = EXIT_OK
     for name in names:
         try:
-            for result in WORKLOADS[name]():
+            workload = WORKLOADS[name]
+            results = threaded(workload) if name in THREADED else workload()
+            for result in results:
                 if as_json:
                     record = {k: finite(v) for k, v in result.record.items()}
                     record.update(machine_info())

@@ -14,7 +14,8 @@ carries a fractional weight). Per parcel the arrays are (SI units)
 =========  =========  ==========================================================
 
 State per parcel: 7 float64 + 1 int32 + 1 int8 = 61 bytes (``Parcels.BYTES_PER_PARCEL``);
-:meth:`Parcels.sort_by_cell` needs a transient 8 + 8 bytes per parcel more.
+:meth:`Parcels.sort_by_cell` needs a transient 8 + 8 bytes per parcel more
+(``SORT_BYTES_PER_PARCEL``).
 
 Liquid mass of a parcel: ``m = count * rho_l * pi d^3 / 6`` (:func:`droplet_mass`); ``rho_l``
 (kg m-3) is always an argument (a number, or one value per parcel), never looked up here.
@@ -57,6 +58,9 @@ from spraysolver.gas.models import (
 from spraysolver.grid import Grid
 from spraysolver.jit import kernel
 from spraysolver.spray.models import BYTES_PER_PARCEL, WALL
+
+SORT_BYTES_PER_PARCEL = 16
+"""Transient memory of ``Parcels.sort_by_cell``: the int64 permutation and one float64 scratch."""
 
 ALIVE = 0
 """Status of a moving parcel."""

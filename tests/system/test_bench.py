@@ -17,7 +17,8 @@ import pytest
 
 from spraysolver import cli
 from spraysolver.bench import workloads as bench
-from spraysolver.spray.parcels import Parcels
+from spraysolver.spray.parcels import SORT_BYTES_PER_PARCEL, Parcels
+from spraysolver.threads import usable_cores
 
 TINY = {"sizes": ((32, 32),), "steps": 2, "baseline_steps": 2, "repeats": 1}
 REQUIRED = {"workload", "value", "unit", "nx", "ny"}
@@ -47,11 +48,15 @@ def test_unknown_workload_is_bad_input(argv, capsys) -> None:
     assert "'nope'" in err and "available: gas, gas-laminar, coupled, parcels, startup" in err
 
 
-def test_gas_json_line(tiny_gas, capsys) -> None:
+def test_gas_json_lines_one_per_thread_count(tiny_gas, capsys) -> None:
     assert bench.run_benchmarks(["gas"], as_json=True) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == 1
-    record = json.loads(lines[0])
+    records = [json.loads(line) for line in lines]
+    assert [r["threads"] for r in records] == list(range(1, usable_cores() + 1))
+    for r in records[1:]:  # speed-ups against the one-thread value of the same run
+        assert r["speedup"] == pytest.approx(r["value"] / records[0]["value"])
+        assert r["parallel_efficiency"] == pytest.approx(r["speedup"] / r["threads"])
+    record = records[0]
     assert GAS_KEYS <= set(record)
     assert record["workload"] == "gas" and record["unit"] == "cell-updates/s"
     assert (record["nx"], record["ny"], record["steps"]) == (32, 32, 2)
@@ -64,9 +69,10 @@ def test_gas_json_line(tiny_gas, capsys) -> None:
 
 def test_gas_human_line(tiny_gas, capsys) -> None:
     assert bench.run_benchmarks(["gas"]) == 0
-    (line,) = capsys.readouterr().out.strip().splitlines()
+    line, *more = capsys.readouterr().out.strip().splitlines()
     assert line.startswith("gas 32x32: ") and "M cell-updates/s (numpy " in line
-    assert "ratio" in line
+    assert "ratio" in line and line.endswith("; 1 thread")
+    assert all("x one thread, efficiency" in other for other in more)
 
 
 def test_gas_benchmark_compares_like_with_like() -> None:
@@ -104,7 +110,7 @@ def test_missing_baseline_is_reported_not_fatal(monkeypatch, capsys) -> None:
     monkeypatch.setattr(bench, "numpy_baseline", lambda: (None, "benchmarks/ not found"))
     monkeypatch.setitem(bench.WORKLOADS, "gas", functools.partial(bench.gas_workload, **TINY))
     assert bench.run_benchmarks(["gas"], as_json=True) == 0
-    record = json.loads(capsys.readouterr().out)
+    record = json.loads(capsys.readouterr().out.splitlines()[0])
     assert record["value"] > 0.0
     assert record["baseline_value"] is None and record["ratio"] is None
     assert record["baseline_unavailable"] == "benchmarks/ not found"
@@ -136,6 +142,8 @@ def test_parcels_record_has_sizes_and_respects_the_memory_bound() -> None:
     assert record["workload"] == "parcels" and record["unit"] == "parcel-steps/s"
     assert (record["n_parcels"], record["nx"], record["ny"]) == (300, 16, 16)
     assert record["bytes_state_per_parcel"] <= 120  # the bound on parcel state
+    windows = record["bytes_windows_per_parcel"]
+    assert record["bytes_per_parcel"] == pytest.approx(61 + SORT_BYTES_PER_PARCEL + windows)
     assert record["ns_per_parcel_step"] == pytest.approx(1e9 / record["value"])
     # the bytes a step must move: every parcel array read, all but count and status written
     p = Parcels()
