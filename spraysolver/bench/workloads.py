@@ -457,7 +457,7 @@ def parcels_workload(
     from spraysolver.coupling.deposition import boundary_codes
     from spraysolver.coupling.parcel_step import parcel_step_kernel
     from spraysolver.spray.droplet import resolve_models
-    from spraysolver.spray.fuels import AIR, FUELS
+    from spraysolver.spray.fuels import AIR, FUELS, liquid_density
     from spraysolver.spray.models import droplet_parameters
     from spraysolver.spray.parcels import FLOAT_FIELDS, SORT_BYTES_PER_PARCEL, Parcels
 
@@ -469,6 +469,7 @@ def parcels_workload(
     droplet = (fuel, carrier, droplet_parameters({}))
     S = np.zeros_like(gas.source)
     scale = 1.0 / (gas.grid.cell_volume * dt)
+    rho_l = liquid_density(300.0, fuel)  # for the tally of parcels that vanish
     store = Parcels(n_parcels)
     store.add(*(state0[k] for k in FLOAT_FIELDS))
     store.sort_by_cell(gas.grid)  # the coupled step keeps the parcels near cell order
@@ -480,10 +481,11 @@ def parcels_workload(
         np.mod(state["y"], 1.0, out=state["y"])
 
     def step(state):
-        # the store's arrays are the state's, so a sort the step makes is the state's too
+        # the store's arrays are the state's, so a sort the step makes is the state's too;
+        # then the periodic wrap of a run's step (Parcels.apply_boundaries)
         kernel.advance(state["store"], gas.grid, gas.W, gas.thermo, S, scale, bc, (1.0, 1.0),
                        dt, droplet, False, 0.0)  # fmt: skip
-        wrap(state)
+        state["store"].apply_boundaries(gas.grid, bc, rho_l)
 
     def fresh():
         state = {"store": store}
@@ -539,6 +541,7 @@ def parcels_workload(
     ratio = stats["median"] / base["median"] if base["median"] else None
     bandwidth = memory_bandwidth()
     bound_ns = PARCEL_BYTES_MOVED / bandwidth * 1e9
+    droplet_ns = droplet_pass_ns(state0, gas, dt, droplet)
     record = {
         "workload": "parcels", "value": stats["median"], "unit": "parcel-steps/s",
         "nx": nx, "ny": ny, "n_parcels": n_parcels, "steps": steps, "repeats": repeats,
@@ -561,6 +564,8 @@ def parcels_workload(
         "baseline_ns_per_parcel_step": 1e9 / base["median"] if base["median"] else None,
         "ratio": ratio, "max_rel_diff": max_diff,
         "target_value": PARCEL_TARGET, "meets_target": stats["median"] >= PARCEL_TARGET,
+        "droplet_pass_ns": droplet_ns, "droplet_pass_floor_value": 1e9 / droplet_ns,
+        "droplet_pass_share": droplet_ns * stats["median"] / 1e9,
     }  # fmt: skip
     text = (
         f"parcels {n_parcels:.0e} on {nx}x{ny}: {stats['median'] / 1e6:.3g} M parcel-steps/s "
@@ -579,9 +584,43 @@ def parcels_workload(
     text += (
         f"{PARCEL_BYTES_MOVED} B moved per parcel-step at {bandwidth / 1e9:.3g} GB/s: "
         f"{record['times_bandwidth_bound']:.0f}x the memory-bandwidth bound of {bound_ns:.1f} ns; "
+        f"the droplet pass alone {droplet_ns:.0f} ns per droplet (a floor of "
+        f"{1e3 / droplet_ns:.2f} M/s on one thread); "
         f"target >= 20 M: {'met' if record['meets_target'] else 'not met'}"
     )
     yield Result(record, text)
+
+
+DROPLET_BLOCK = 4096
+"""Droplets per call of ``droplet_pass_ns`` (0.5 MB of arrays: they stay in the L2 cache,
+and the call overhead is spread over enough droplets to vanish)."""
+
+
+def droplet_pass_ns(state0: dict, gas, dt: float, droplet: tuple, repeats: int = 5) -> float:
+    """Nanoseconds per droplet of the droplet pass alone (``spray.droplet.droplet_kernel``,
+    the models of ``PARCEL_MODELS``) on the first ``DROPLET_BLOCK`` parcels of the benchmark,
+    each seeing the gas of its own cell: the best of ``repeats`` timings of 20 calls, each
+    from the same state. What the whole parcel step could reach if gathering, depositing and
+    moving cost nothing."""
+    from spraysolver.spray.droplet import N_EXCHANGE, droplet_kernel, resolve_models
+
+    n = min(DROPLET_BLOCK, state0["x"].size)
+    i = np.minimum((state0["x"][:n] * gas.grid.nx).astype(int), gas.grid.nx - 1) + gas.grid.gx
+    j = np.minimum((state0["y"][:n] * gas.grid.ny).astype(int), gas.grid.ny - 1) + gas.grid.gy
+    rho, u, v, p, Y = (gas.W[k, j, i].copy() for k in range(5))
+    thermo = gas.thermo
+    T_g = p / (rho * ((1.0 - Y) * thermo[0] + Y * thermo[2]))
+    seen = (rho, u, v, T_g, p, Y)
+    advance = droplet_kernel(*resolve_models(*PARCEL_MODELS))
+    count, exchange = state0["count"][:n], np.empty((N_EXCHANGE, n))
+    best = np.inf
+    for _ in range(repeats + 1):  # the first call compiles or loads the kernel
+        states = [tuple(state0[k][:n].copy() for k in ("u", "v", "d", "T")) for _ in range(20)]
+        start = time.perf_counter()
+        for state in states:
+            advance(state, count, seen, dt, *droplet, exchange)
+        best = min(best, (time.perf_counter() - start) / (20 * n))
+    return best * 1e9
 
 
 def gas_laminar_workload(

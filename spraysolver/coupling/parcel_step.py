@@ -85,7 +85,7 @@ work): large enough for the window of a chunk of cell-ordered parcels to be a fe
 the mesh (the windows then add about 5 bytes per parcel at 1e6 parcels on 256 x 256
 cells), small enough for 1e6 parcels to give 122 chunks to share among the threads."""
 WINDOW_SLACK = 2
-"""``ParcelStep.needs_sort``: sort the parcels again once their deposition windows hold
+"""``ParcelStep.advance``: sort the parcels again once their deposition windows hold
 twice the rows they would in cell order (a sort costs about as much as a seventh of a
 parcel step; parcels that move less than a cell per step stay near that order for many
 steps)."""
@@ -140,29 +140,26 @@ class ParcelStep:
         np.cumsum(offsets, out=offsets)
         return first, offsets
 
-    def needs_sort(self, g, bc, h, parcels, dt, midpoint) -> bool:
-        """Whether the parcels are far enough from cell order for their windows to hold
-        more than ``WINDOW_SLACK`` times the rows of cell-ordered parcels,
-        ``ny + n_chunks (2 reach + 2)``. A function of the parcel state alone, so a resumed
-        run sorts when the uninterrupted one did."""
-        first, offsets = self.windows(g, bc, h, parcels, dt, midpoint)
-        ordered = g.ny + first.size * (2 * row_reach(self.kind, h) + 2)
-        return int(offsets[-1]) > WINDOW_SLACK * ordered
-
     def advance(
         self, store: Parcels, grid: Grid, W, thermo, S, inv_volume_dt, bc, h, dt, droplet,
         midpoint, lifetime_floor,
     ) -> float:  # fmt: skip
-        """The step on a ``Parcels`` store on ``grid``, sorted by cell first when
-        ``needs_sort`` says so; the other arguments and the result as for a call."""
+        """The step on a ``Parcels`` store on ``grid``; the other arguments and the result
+        as for a call. The parcels are sorted by cell first when their deposition windows
+        hold more than ``WINDOW_SLACK`` times the rows of cell-ordered parcels,
+        ``ny + n_chunks (2 reach + 2)``: a function of the parcel state alone, so a resumed
+        run sorts when the uninterrupted one did."""
         g = grid.geometry
         with threads_for(-(-store.n // CHUNK)):
-            if self.needs_sort(g, bc, h, store.arrays, dt, midpoint):
+            first, offsets = self.windows(g, bc, h, store.arrays, dt, midpoint)
+            ordered = g.ny + first.size * (2 * row_reach(self.kind, h) + 2)
+            if offsets[-1] > WINDOW_SLACK * ordered:
                 store.sort_by_cell(grid)
-        return self(
-            W, thermo, S, inv_volume_dt, g, bc, h, store.arrays, dt, droplet, midpoint,
-            lifetime_floor,
-        )  # fmt: skip
+                first, offsets = self.windows(g, bc, h, store.arrays, dt, midpoint)
+            return self._step(
+                W, thermo, S, inv_volume_dt, g, bc, h, store.arrays, dt, droplet, midpoint,
+                lifetime_floor, first, offsets,
+            )  # fmt: skip
 
     def __call__(
         self, W, thermo, S, inv_volume_dt, g, bc, h, parcels, dt, droplet, midpoint,
@@ -170,14 +167,23 @@ class ParcelStep:
     ) -> float:  # fmt: skip
         with threads_for(-(-parcels[0].shape[0] // CHUNK)):
             first, offsets = self.windows(g, bc, h, parcels, dt, midpoint)
-            self.window_rows = int(offsets[-1])
-            windows = np.empty((N_SOURCES, self.window_rows, S.shape[2]))
-            lifetimes = np.empty(first.size)
-            self._chunks(
-                self.method, self.kind, W, thermo, windows, first, offsets, inv_volume_dt, g,
-                bc, h, parcels, dt, droplet, midpoint, lifetime_floor, lifetimes,
+            return self._step(
+                W, thermo, S, inv_volume_dt, g, bc, h, parcels, dt, droplet, midpoint,
+                lifetime_floor, first, offsets,
             )  # fmt: skip
-            add_windows(S, windows, first, offsets, g)
+
+    def _step(
+        self, W, thermo, S, inv_volume_dt, g, bc, h, parcels, dt, droplet, midpoint,
+        lifetime_floor, first, offsets,
+    ) -> float:  # fmt: skip
+        self.window_rows = int(offsets[-1])
+        windows = np.empty((N_SOURCES, self.window_rows, S.shape[2]))
+        lifetimes = np.empty(first.size)
+        self._chunks(
+            self.method, self.kind, W, thermo, windows, first, offsets, inv_volume_dt, g, bc, h,
+            parcels, dt, droplet, midpoint, lifetime_floor, lifetimes,
+        )  # fmt: skip
+        add_windows(S, windows, first, offsets, g)
         return float(lifetimes.min()) if first.size else np.inf
 
 

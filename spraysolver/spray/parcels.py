@@ -398,10 +398,11 @@ def _side(pos, vel, lo, hi, code_lo, code_hi):
     return pos, vel, True, OUTFLOW
 
 
-@kernel
+@kernel(parallel=True)
 def _boundaries(x, y, u, v, status, bounds, codes, dim):
-    """Apply the side codes to every ``ALIVE`` or ``STUCK`` parcel (see module docstring)."""
-    for i in range(x.size):
+    """Apply the side codes to every ``ALIVE`` or ``STUCK`` parcel (see module docstring);
+    each parcel on its own, so the parcels are shared among the threads."""
+    for i in numba.prange(x.size):
         if status[i] >= DEAD:
             continue
         settled = False

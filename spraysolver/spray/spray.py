@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+import numba
 import numpy as np
 
 from spraysolver.grid import Grid
@@ -45,29 +46,44 @@ def liquid_totals(d, T, u, v, count, fuel):
     return mass, mom_x, mom_y, energy
 
 
-@kernel
+CHECK_CHUNK = 65536
+"""Parcels per piece of ``first_bad_parcel`` (the pieces are shared among the threads)."""
+
+
+@kernel(parallel=True)
 def first_bad_parcel(x, y, u, v, d, T, count):
     """Index of the first parcel with a non-finite value, ``d < 0``, ``T <= 0`` or
     ``count < 0``, and the number (0..6) of that field in ``x, y, u, v, d, T, count``;
-    ``(-1, -1)`` if every parcel is sound."""
-    for p in range(x.size):
-        values = (x[p], y[p], u[p], v[p], d[p], T[p], count[p])
-        for k in range(7):
-            if not math.isfinite(values[k]):
-                return p, k
-        if not d[p] >= 0.0:
-            return p, 4
-        if not T[p] > 0.0:
-            return p, 5
-        if not count[p] >= 0.0:
-            return p, 6
+    ``(-1, -1)`` if every parcel is sound. Pieces of ``CHECK_CHUNK`` parcels are searched
+    on the threads; the first piece with a bad parcel gives the answer."""
+    n_pieces = -(-x.size // CHECK_CHUNK)
+    found = np.full((n_pieces, 2), -1, dtype=np.int64)
+    for piece in numba.prange(n_pieces):
+        for p in range(piece * CHECK_CHUNK, min((piece + 1) * CHECK_CHUNK, x.size)):
+            values = (x[p], y[p], u[p], v[p], d[p], T[p], count[p])
+            k = -1
+            for field in range(7):
+                if k < 0 and not math.isfinite(values[field]):
+                    k = field
+            if k < 0 and not d[p] >= 0.0:
+                k = 4
+            if k < 0 and not T[p] > 0.0:
+                k = 5
+            if k < 0 and not count[p] >= 0.0:
+                k = 6
+            if k >= 0:
+                found[piece, 0], found[piece, 1] = p, k
+                break
+    for piece in range(n_pieces):
+        if found[piece, 0] >= 0:
+            return found[piece, 0], found[piece, 1]
     return -1, -1
 
 
-@kernel
+@kernel(parallel=True)
 def parcel_densities(T, fuel, out):
-    """``out[p] = rho_l(T[p])`` (kg m-3)."""
-    for p in range(T.size):
+    """``out[p] = rho_l(T[p])`` (kg m-3), the parcels shared among the threads."""
+    for p in numba.prange(T.size):
         out[p] = liquid_density(T[p], fuel)
 
 
