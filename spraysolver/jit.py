@@ -2,9 +2,11 @@
 settings it relies on.
 
 ``kernel`` is ``numba.njit`` with ``cache=True`` (compiled machine code is kept on disk, so a
-warm start compiles nothing) and ``error_model="numpy"`` (division by zero gives inf/nan as
-in IEEE arithmetic instead of a Python exception; this removes a branch per division and
-lets loops vectorise; blow-ups are caught by the state checks instead). ``fastmath`` is not
+warm start compiles nothing), ``nogil=True`` (a kernel runs without the interpreter lock,
+so ``spraysolver.threads`` can run several at once) and ``error_model="numpy"`` (division
+by zero gives inf/nan as in IEEE arithmetic instead of a Python exception; this removes a
+branch per division and lets loops vectorise; blow-ups are caught by the state checks
+instead). ``fastmath`` is not
 used anywhere: results must be reproducible bit for bit.
 
 **Cache directory (per kernel).** numba's on-disk cache checks only the timestamp of the file
@@ -166,7 +168,9 @@ def kernel(function: Callable | None = None, /, **options) -> Callable:
     if numba.config.DISABLE_JIT:
         return function
     choose_cpu_features()
-    targetoptions = {"nopython": True, "boundscheck": None, "error_model": "numpy", **options}
+    targetoptions = {
+        "nopython": True, "boundscheck": None, "error_model": "numpy", "nogil": True, **options
+    }  # fmt: skip
     dispatcher = _Kernel(py_func=function, locals={}, targetoptions=targetoptions)
     dispatcher.enable_caching()
     return dispatcher

@@ -1,34 +1,44 @@
-"""How many threads a run's kernels use, and how many cores this process may use.
+"""How many threads a run's kernels use, how many cores this process may use, and the
+threads that run them.
 
-The parallel kernels (the gas stage, the parcel step, the parcel sort) run on numba's
-threading layer. Their work is split into pieces of a fixed size that does not depend on
-the number of threads (rows bands of the mesh, chunks of parcels), and every sum over
-pieces is taken in piece order, so a run's results are bit-identical for any thread count.
+The kernels are numba functions compiled with ``nogil=True``: called from a Python thread
+they run without the interpreter lock, so several threads run kernels at once. A kernel
+that can be shared takes, as its last two arguments, a range ``first, end`` of pieces of
+its work (rows of the mesh, chunks of parcels), and ``run_pieces`` calls it on contiguous
+ranges of pieces from a pool of threads. The pieces are fixed by the kernel (a row, a
+chunk of ``CHUNK`` parcels), never by the thread count, and every piece writes its own
+results (every sum over pieces is taken afterwards, in piece order), so a run's results are
+bit-identical for any number of threads.
 
 * ``usable_cores()``: the cores in this process's CPU affinity mask (``taskset``, a batch
-  scheduler's cgroup cpuset), and no more than numba's thread pool (``NUMBA_NUM_THREADS``,
-  by default the machine's CPU count).
+  scheduler's cgroup cpuset), and no more than ``thread_limit()``.
+* ``thread_limit()``: ``NUMBA_NUM_THREADS`` (numba's setting for its own threads, read when
+  numba is imported; by default the machine's CPU count).
 * ``set_threads(n)``: the threads of the following kernel calls in this process; ``None``
-  means ``usable_cores()``. More threads than cores are allowed up to ``NUMBA_NUM_THREADS``
-  (they give the same results, more slowly).
-* ``threads_for(pieces)``: fewer threads for a call with little work. Starting a parallel
-  region costs 10-40 us on two threads of an idle machine, and up to a scheduler time slice
-  (a few ms) when another process holds a core, so a kernel call with less work than
-  ``pieces`` threads can share well runs on fewer (the result is the same).
+  means ``usable_cores()`` (the default). More threads than cores are allowed up to
+  ``thread_limit()`` (they give the same results, more slowly).
+* ``threads_for(pieces)``: fewer threads for work that cannot keep more busy. Handing work
+  to another thread costs about 20-50 us on an idle machine, and up to a scheduler time
+  slice (a few ms) when another process holds the core.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 
 import numba
 
+_chosen: list[int | None] = [None]
+"""The thread count set by ``set_threads`` (``None``: ``usable_cores()``)."""
+_pool: list[ThreadPoolExecutor] = []
+
 
 def thread_limit() -> int:
-    """The most threads a kernel can use in this process: numba's pool size
-    (``NUMBA_NUM_THREADS``, fixed when numba is imported)."""
+    """The most threads the kernels may use in this process: ``NUMBA_NUM_THREADS``."""
     return int(numba.config.NUMBA_NUM_THREADS)
 
 
@@ -44,27 +54,55 @@ def set_threads(n: int | None = None) -> int:
     n = usable_cores() if n is None else int(n)
     limit = thread_limit()
     if not 1 <= n <= limit:
-        raise ValueError(
-            f"threads must be between 1 and {limit} (NUMBA_NUM_THREADS), not {n}"
-        )
-    numba.set_num_threads(n)
+        raise ValueError(f"threads must be between 1 and {limit} (NUMBA_NUM_THREADS), not {n}")
+    _chosen[0] = n
     return n
 
 
 def threads() -> int:
     """The threads the kernels of this process use now."""
-    return int(numba.get_num_threads())
+    return usable_cores() if _chosen[0] is None else _chosen[0]
 
 
 @contextmanager
 def threads_for(pieces: int) -> Iterator[int]:
     """Run the kernels of the block on ``min(threads(), pieces)`` threads (at least one);
-    yields that number and restores the thread count after. ``pieces`` is how many
-    threads the work can keep busy (e.g. cells / ``MIN_CELLS_PER_THREAD``)."""
-    before = threads()
-    n = max(1, min(before, int(pieces)))
-    numba.set_num_threads(n)
+    yields that number and restores the thread count after."""
+    before = _chosen[0]
+    n = max(1, min(threads(), int(pieces)))
+    _chosen[0] = n
     try:
         yield n
     finally:
-        numba.set_num_threads(before)
+        _chosen[0] = before
+
+
+def run_pieces(kernel: Callable, pieces: int, *args, tasks_per_thread: int = 1) -> None:
+    """``kernel(*args, first, end)`` over the pieces ``0 .. pieces - 1``, cut into
+    contiguous ranges, on ``threads()`` threads (this one among them): each thread takes the
+    next range not yet taken until none is left, so with ``tasks_per_thread`` above 1 a
+    thread that is done early helps with the rest (for pieces of uneven cost). An exception
+    in any range is raised here, after every thread has stopped."""
+    n = min(threads(), pieces)
+    if n <= 1:
+        if pieces > 0:
+            kernel(*args, 0, pieces)
+        return
+    tasks = min(pieces, n * tasks_per_thread)
+    bounds = [pieces * k // tasks for k in range(tasks + 1)]
+    taken = itertools.count()  # next() is atomic under the interpreter lock
+
+    def work() -> None:
+        while (k := next(taken)) < tasks:
+            kernel(*args, bounds[k], bounds[k + 1])
+
+    if not _pool:
+        _pool.append(ThreadPoolExecutor(thread_limit(), thread_name_prefix="spraysolver"))
+    helpers = [_pool[0].submit(work) for _ in range(n - 1)]
+    try:
+        work()
+    finally:
+        for helper in helpers:
+            helper.exception()  # wait for every thread, whatever happened in this one
+    for helper in helpers:
+        helper.result()

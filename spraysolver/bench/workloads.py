@@ -134,7 +134,7 @@ def _time_split(gas, dt: float, steps: int) -> dict[str, float | None]:
     from spraysolver.gas.boundaries import fill_ghosts
 
     names = _SPLIT
-    stage = getattr(gas, "_stage", None)
+    stage = getattr(gas, "run_stage", None)
     if stage is None or not hasattr(gas, "stages"):
         return dict.fromkeys(names)
     spent = {"update_primitives": 0.0, "stage": 0.0}
@@ -152,12 +152,11 @@ def _time_split(gas, dt: float, steps: int) -> dict[str, float | None]:
         return wrapper
 
     gas.update_primitives = timed("update_primitives", update)
-    gas._stage = timed("stage", stage)
+    gas.run_stage = timed("stage", stage)
     try:
         total = time_steps(gas.advance, dt, steps)
     finally:
-        del gas.update_primitives  # back to the method
-        gas._stage = stage
+        del gas.update_primitives, gas.run_stage  # back to the methods
     n_stages = len(gas.stages)
     if calls["stage"] != steps * n_stages or calls["update_primitives"] < calls["stage"]:
         return dict.fromkeys(names)  # advance no longer works the way this assumes

@@ -57,7 +57,6 @@ from __future__ import annotations
 
 from functools import cache
 
-import numba
 import numpy as np
 
 from spraysolver.coupling.deposition import deposit_parcel, row_reach
@@ -68,7 +67,7 @@ from spraysolver.grid import Grid
 from spraysolver.jit import kernel
 from spraysolver.spray.droplet import N_EXCHANGE, droplet_pass
 from spraysolver.spray.parcels import ALIVE, DEAD, Parcels
-from spraysolver.threads import threads_for
+from spraysolver.threads import run_pieces, threads_for
 
 BLOCK = 256
 """Parcels per block: the block arrays (``N_GAS + N_SAVED + N_EXCHANGE`` rows, 34 KiB)
@@ -89,6 +88,9 @@ WINDOW_SLACK = 2
 twice the rows they would in cell order (a sort costs about as much as a seventh of a
 parcel step; parcels that move less than a cell per step stay near that order for many
 steps)."""
+TASKS_PER_THREAD = 4
+"""Ranges of chunks per thread in a step (``threads.run_pieces``): a thread that is done
+early takes the next range (the chunks' costs differ with their parcels' state)."""
 N_SOURCES = 5
 """Components of the source array ``S``: rho, rho u, rho v, rho E, rho Y."""
 
@@ -136,7 +138,8 @@ class ParcelStep:
         first = np.empty(n_chunks, dtype=np.int64)
         offsets = np.zeros(n_chunks + 1, dtype=np.int64)
         reach = row_reach(self.kind, h)
-        chunk_windows(parcels, g, bc, dt, midpoint, reach, first, offsets[1:])
+        run_pieces(chunk_windows, n_chunks, parcels, g, bc, dt, midpoint, reach, first,
+                   offsets[1:])  # fmt: skip
         np.cumsum(offsets, out=offsets)
         return first, offsets
 
@@ -179,11 +182,12 @@ class ParcelStep:
         self.window_rows = int(offsets[-1])
         windows = np.empty((N_SOURCES, self.window_rows, S.shape[2]))
         lifetimes = np.empty(first.size)
-        self._chunks(
-            self.method, self.kind, W, thermo, windows, first, offsets, inv_volume_dt, g, bc, h,
-            parcels, dt, droplet, midpoint, lifetime_floor, lifetimes,
+        run_pieces(
+            self._chunks, first.size, self.method, self.kind, W, thermo, windows, first,
+            offsets, inv_volume_dt, g, bc, h, parcels, dt, droplet, midpoint, lifetime_floor,
+            lifetimes, tasks_per_thread=TASKS_PER_THREAD,
         )  # fmt: skip
-        add_windows(S, windows, first, offsets, g)
+        run_pieces(add_windows, g.ny, S, windows, first, offsets, g)
         return float(lifetimes.min()) if first.size else np.inf
 
 
@@ -194,18 +198,18 @@ def _chunk_step_for(drag: int, heat: int, evaporation: int):
     ``spray.droplet.droplet_pass`` (as in ``spray.droplet.droplet_kernel``); the
     interpolation and deposition codes are arguments."""
 
-    @kernel(parallel=True)
+    @kernel
     def step_chunks(
         method, kind, W, thermo, windows, first, offsets, inv_volume_dt, g, bc, h, parcels,
-        dt, droplet, midpoint, lifetime_floor, lifetimes,
+        dt, droplet, midpoint, lifetime_floor, lifetimes, chunk_first, chunk_end,
     ):  # fmt: skip
-        """``ParcelStep`` for every chunk ``c``, on the threads: deposits go to the window
-        ``windows[:, offsets[c]:offsets[c + 1]]`` of first row ``first[c]``, the shortest
-        lifetime to ``lifetimes[c]``."""
+        """``ParcelStep`` for the chunks ``c`` in ``chunk_first:chunk_end``: deposits go to
+        the window ``windows[:, offsets[c]:offsets[c + 1]]`` of first row ``first[c]``, the
+        shortest lifetime to ``lifetimes[c]``."""
         _, _, u, v, d, T, count, _ = parcels
         fuel, carrier, model = droplet
         n = u.shape[0]
-        for c in numba.prange(lifetimes.shape[0]):
+        for c in range(chunk_first, chunk_end):
             window = windows[:, offsets[c] : offsets[c + 1]]
             window[:] = 0.0
             win = (first[c], g.ny)
@@ -235,9 +239,10 @@ def _chunk_step_for(drag: int, heat: int, evaporation: int):
     return step_chunks
 
 
-@kernel(parallel=True)
-def chunk_windows(parcels, g, bc, dt, midpoint, reach, first, rows):
-    """The deposition window of every chunk of ``CHUNK`` parcels: its first row
+@kernel
+def chunk_windows(parcels, g, bc, dt, midpoint, reach, first, rows, chunk_first, chunk_end):
+    """The deposition window of the chunks ``chunk_first:chunk_end`` of ``CHUNK`` parcels:
+    its first row
     ``first[c]`` and its number of rows ``rows[c]``, the interior rows within ``reach``
     of the rows holding the sampling positions of its stepped parcels (none for a chunk
     without one; taken cyclically across periodic y sides; every row when they would cover
@@ -246,7 +251,7 @@ def chunk_windows(parcels, g, bc, dt, midpoint, reach, first, rows):
     ny = g.ny
     n = x.shape[0]
     periodic = bc[2] == SIDE_PERIODIC
-    for c in numba.prange(first.shape[0]):
+    for c in range(chunk_first, chunk_end):
         low, high = ny, -1
         for p in range(c * CHUNK, min((c + 1) * CHUNK, n)):
             if (status[p] == ALIVE) & (d[p] > 0.0):
@@ -268,12 +273,12 @@ def chunk_windows(parcels, g, bc, dt, midpoint, reach, first, rows):
             rows[c] = min(high, ny - 1) - first[c] + 1
 
 
-@kernel(parallel=True)
-def add_windows(S, windows, first, offsets, g):
-    """``S += `` the chunks' windows (``chunk_windows``), each interior row summing the
-    windows that hold it in chunk order (rows shared among the threads)."""
+@kernel
+def add_windows(S, windows, first, offsets, g, row_first, row_end):
+    """``S += `` the chunks' windows (``chunk_windows``) on the interior rows
+    ``row_first:row_end``, each row summing the windows that hold it in chunk order."""
     gx, gy, nx, ny = g.gx, g.gy, g.nx, g.ny
-    for j in numba.prange(ny):
+    for j in range(row_first, row_end):
         for c in range(first.shape[0]):
             r = j - first[c]
             if r < 0:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 from functools import cache
 
-import numba
 import numpy as np
 
 from spraysolver.gas.models import FLUX, RECONSTRUCTION, TRANSPORT, TRANSPORT_INVISCID
@@ -113,9 +112,10 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
     flux_code = FLUX.code(flux)
     transport_code = TRANSPORT.code(transport)
 
-    @kernel(parallel=True)
-    def advance_stage(W, U, U0, S, a, b, dt, g, thermo, fuel, carrier, n_bands):
-        """One SSP-RK stage in the interior: ``U <- a U0 + b (U + dt L(U))``, with
+    @kernel
+    def advance_stage(W, U, U0, S, a, b, dt, g, thermo, fuel, carrier, first, end):
+        """One SSP-RK stage on the interior cell rows ``first:end``:
+        ``U <- a U0 + b (U + dt L(U))``, with
         ``L = S - (F_{i+1/2} - F_{i-1/2})/dx - (G_{j+1/2} - G_{j-1/2})/dy``.
 
         ``W`` holds the primitives of ``U`` with filled ghost cells (``U`` itself is only
@@ -124,43 +124,38 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
         ``carrier``: the property arrays of the laminar fluxes (``Fuel.params``,
         ``Carrier.params``; unused inviscid).
 
-        In 2D the cell rows are split into one band per thread, each walked by one thread
-        with its own face buffers (the x faces of the current row and a ring of two y-face
-        rows); a band computes the y faces below its first row itself. A face flux is a
-        function of the primitives around it only, so every cell gets the same numbers
-        whatever the bands: the result is bit-identical for any thread count.
+        A band of rows has its own face buffers (the x faces of the current row and a ring
+        of two y-face rows) and computes the y faces below its first row itself, so bands
+        run on separate threads (``threads.run_pieces``). A face flux is a function of the
+        primitives around it only: every cell gets the same numbers whatever the bands.
         """
-        inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
+        inv_dx, inv_dy, gx, gy, nx = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx
         two_d = inv_dy != 0.0
         dj = 1 if two_d else 0
         x_lam = (inv_dx, inv_dy, dj, fuel, carrier)
         y_lam = (inv_dy, inv_dx, 1, fuel, carrier)
-        for band in numba.prange(n_bands):
-            first, end = band * ny // n_bands, (band + 1) * ny // n_bands
-            bufs = np.empty((3, 5, nx + 1))
-            xf = bufs[0]
-            for r in range(first, end + dj):
-                if two_d:  # y faces between cell rows r - 1 and r
-                    _face_row(
-                        W, 1, gy + r, gx, nx, thermo, bufs[1 + r % 2], limiter, flux_code,
-                        transport_code, y_lam,
-                    )  # fmt: skip
-                jc = r - dj  # the cell row whose faces are all known now
-                if jc < first:
-                    continue
-                j = gy + jc
+        bufs = np.empty((3, 5, nx + 1))
+        xf = bufs[0]
+        for r in range(first, end + dj):
+            if two_d:  # y faces between cell rows r - 1 and r
                 _face_row(
-                    W, 0, j, gx, nx + 1, thermo, xf, limiter, flux_code, transport_code, x_lam
-                )
-                y_lo, y_hi = bufs[1 + (r - 1) % 2], bufs[1 + r % 2]
-                for k in range(5):
-                    x_flux, y_low, y_high = xf[k], y_lo[k], y_hi[k]
-                    Uk, U0k, Sk = U[k, j, gx:], U0[k, j, gx:], S[k, j, gx:]
-                    for c in range(nx):
-                        rate = Sk[c] + (x_flux[c] - x_flux[c + 1]) * inv_dx
-                        if two_d:
-                            rate += (y_low[c] - y_high[c]) * inv_dy
-                        Uk[c] = a * U0k[c] + b * (Uk[c] + dt * rate)
+                    W, 1, gy + r, gx, nx, thermo, bufs[1 + r % 2], limiter, flux_code,
+                    transport_code, y_lam,
+                )  # fmt: skip
+            jc = r - dj  # the cell row whose faces are all known now
+            if jc < first:
+                continue
+            j = gy + jc
+            _face_row(W, 0, j, gx, nx + 1, thermo, xf, limiter, flux_code, transport_code, x_lam)
+            y_lo, y_hi = bufs[1 + (r - 1) % 2], bufs[1 + r % 2]
+            for k in range(5):
+                x_flux, y_low, y_high = xf[k], y_lo[k], y_hi[k]
+                Uk, U0k, Sk = U[k, j, gx:], U0[k, j, gx:], S[k, j, gx:]
+                for c in range(nx):
+                    rate = Sk[c] + (x_flux[c] - x_flux[c + 1]) * inv_dx
+                    if two_d:
+                        rate += (y_low[c] - y_high[c]) * inv_dy
+                    Uk[c] = a * U0k[c] + b * (Uk[c] + dt * rate)
 
     return advance_stage
 
@@ -189,12 +184,12 @@ def _stencil_rows(A, j, dj, di, i0):
     )
 
 
-@kernel(parallel=True)
-def copy_state(source: np.ndarray, target: np.ndarray) -> None:
-    """``target[...] = source`` for two ``(nvar, rows, cols)`` arrays, rows shared among the
-    threads (the Runge-Kutta ``U0 <- U`` of every step)."""
-    nvar, rows, _ = source.shape
-    for n in numba.prange(nvar * rows):
+@kernel
+def copy_state(source: np.ndarray, target: np.ndarray, first: int, end: int) -> None:
+    """``target[...] = source`` for the rows ``first:end`` of the ``nvar * rows`` rows of two
+    ``(nvar, rows, cols)`` arrays (the Runge-Kutta ``U0 <- U`` of every step, by pieces)."""
+    rows = source.shape[1]
+    for n in range(first, end):
         target[n // rows, n % rows] = source[n // rows, n % rows]
 
 

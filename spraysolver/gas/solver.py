@@ -10,7 +10,7 @@ from spraysolver.gas.models import INTEGRATOR
 from spraysolver.gas.thermo import NVAR, Mixture, conservative_to_primitive
 from spraysolver.gas.transport import max_diffusive_rate
 from spraysolver.grid import Grid
-from spraysolver.threads import threads_for
+from spraysolver.threads import run_pieces, threads_for
 
 MIN_CELLS_PER_THREAD = 2048
 """Cells a thread of the gas step gets at least (a 64 x 32 mesh per thread: about 0.1 ms
@@ -69,8 +69,9 @@ class Gas:
     def primitives(self, U: np.ndarray, W: np.ndarray) -> np.ndarray:
         """Primitives of any conservative state ``U`` into ``W`` (ghosts filled by this gas's
         boundary conditions); returns ``W``."""
+        gx, gy, nx, ny = self._bounds
         with threads_for(self._pieces):
-            conservative_to_primitive(U, W, self.thermo, *self._bounds)
+            run_pieces(conservative_to_primitive, ny, U, W, self.thermo, gx, gy, nx)
         fill_ghosts(W, self.grid, self.boundaries)
         return W
 
@@ -90,15 +91,18 @@ class Gas:
 
     def advance(self, dt: float) -> None:
         """Advance ``U`` by ``dt`` seconds with the SSP Runge-Kutta scheme."""
-        with threads_for(self._pieces) as n:
-            copy_state(self.U, self._U0)
-            n_bands = min(self.grid.ny, n)
+        with threads_for(self._pieces):
+            run_pieces(copy_state, self.U.shape[0] * self.U.shape[1], self.U, self._U0)
             for a, b in self.stages:
-                W = self.update_primitives()
-                self._stage(
-                    W, self.U, self._U0, self.source, a, b, dt, self._geometry, self.thermo,
-                    self._fuel, self._carrier, n_bands,
-                )  # fmt: skip
+                self.run_stage(self.update_primitives(), a, b, dt)
+
+    def run_stage(self, W: np.ndarray, a: float, b: float, dt: float) -> None:
+        """One Runge-Kutta stage ``U <- a U0 + b (U + dt L(U))`` from the primitives ``W``
+        of ``U``, the rows shared among the threads."""
+        run_pieces(
+            self._stage, self.grid.ny, W, self.U, self._U0, self.source, a, b, dt,
+            self._geometry, self.thermo, self._fuel, self._carrier,
+        )  # fmt: skip
 
     def interior(self, array: np.ndarray) -> np.ndarray:
         """View of the interior cells of a ghosted ``(nvar, rows, cols)`` array."""

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from spraysolver.gas.models import R_UNIVERSAL
@@ -83,16 +82,17 @@ def mixture_gamma_h(Y: float, thermo: np.ndarray) -> tuple[float, float]:
     return 1.0 + R * R * inv, cv * cv * inv
 
 
-@kernel(parallel=True)
+@kernel
 def conservative_to_primitive(
-    U: np.ndarray, W: np.ndarray, thermo: np.ndarray, gx: int, gy: int, nx: int, ny: int
-) -> None:
-    """Fill ``W = (rho, u, v, p, Y)`` from ``U`` in the interior cells (ghosts untouched).
+    U: np.ndarray, W: np.ndarray, thermo: np.ndarray, gx: int, gy: int, nx: int, first: int,
+    end: int,
+) -> None:  # fmt: skip
+    """Fill ``W = (rho, u, v, p, Y)`` from ``U`` in the interior cells of the interior rows
+    ``first:end`` (ghosts untouched; rows are pieces for ``threads.run_pieces``).
 
-    The inner loop runs over unit-stride row views so that it vectorises; rows are shared
-    among the threads (each cell's value does not depend on them).
+    The inner loop runs over unit-stride row views so that it vectorises.
     """
-    for j in numba.prange(gy, gy + ny):
+    for j in range(gy + first, gy + end):
         rho_row, mx, my = U[RHO, j, gx : gx + nx], U[MOM_X, j, gx : gx + nx], U[MOM_Y, j, gx:]
         energy, rho_y = U[ENERGY, j, gx : gx + nx], U[RHO_Y, j, gx : gx + nx]
         w_rho, w_u, w_v, w_p, w_y = (

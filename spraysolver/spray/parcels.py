@@ -43,7 +43,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -58,6 +57,7 @@ from spraysolver.gas.models import (
 from spraysolver.grid import Grid
 from spraysolver.jit import kernel
 from spraysolver.spray.models import BYTES_PER_PARCEL, WALL
+from spraysolver.threads import run_pieces
 
 SORT_BYTES_PER_PARCEL = 16
 """Transient memory of ``Parcels.sort_by_cell``: the int64 permutation and one float64 scratch."""
@@ -311,13 +311,16 @@ class Parcels:
         codes = sides if isinstance(sides, np.ndarray) else boundary_codes(sides, grid.dim)
         bounds = np.array([grid.x0, grid.x1, grid.y0, grid.y1])
         rho = self._rho(rho_l)
-        _boundaries(self.x, self.y, self.u, self.v, self.status, bounds, codes, grid.dim)
+        run_pieces(_boundaries, self.n, self.x, self.y, self.u, self.v, self.status, bounds,
+                   codes, grid.dim)  # fmt: skip
         return self.compact(rho)[1]
 
     # ------------------------------------------------------------------ cells
     def locate(self, grid: Grid) -> np.ndarray:
         """Set and return ``cell = iy * nx + ix`` (indices clamped into the mesh)."""
-        _locate(
+        run_pieces(
+            _locate,
+            self.n,
             self.x,
             self.y,
             self.cell,
@@ -344,6 +347,12 @@ class Parcels:
         _permute(self.cell, perm, np.empty(self.n, dtype=np.int32))
         _permute(self.status, perm, np.empty(self.n, dtype=np.int8))
         return offsets
+
+
+def _permute(a: np.ndarray, perm: np.ndarray, scratch: np.ndarray) -> None:
+    """``a[:] = a[perm]`` through ``scratch`` (no allocation; the gather on the threads)."""
+    run_pieces(_gather, perm.size, a, perm, scratch)
+    a[:] = scratch
 
 
 def boundary_codes(sides: dict[str, str], dim: int) -> np.ndarray:
@@ -398,11 +407,11 @@ def _side(pos, vel, lo, hi, code_lo, code_hi):
     return pos, vel, True, OUTFLOW
 
 
-@kernel(parallel=True)
-def _boundaries(x, y, u, v, status, bounds, codes, dim):
-    """Apply the side codes to every ``ALIVE`` or ``STUCK`` parcel (see module docstring);
-    each parcel on its own, so the parcels are shared among the threads."""
-    for i in numba.prange(x.size):
+@kernel
+def _boundaries(x, y, u, v, status, bounds, codes, dim, first, end):
+    """Apply the side codes to every ``ALIVE`` or ``STUCK`` parcel of ``first:end`` (see
+    module docstring); each parcel on its own, so ranges run on separate threads."""
+    for i in range(first, end):
         if status[i] >= DEAD:
             continue
         settled = False
@@ -469,10 +478,10 @@ def _compact(x, y, u, v, d, T, count, cell, status, n, rho, removed, outflow):
     return j
 
 
-@kernel(parallel=True)
-def _locate(x, y, cell, x0, dx, nx, y0, dy, ny):
-    """Flat cell index of every parcel, clamped into ``[0, nx) x [0, ny)``."""
-    for i in numba.prange(x.size):
+@kernel
+def _locate(x, y, cell, x0, dx, nx, y0, dy, ny, first, end):
+    """Flat cell index of the parcels ``first:end``, clamped into ``[0, nx) x [0, ny)``."""
+    for i in range(first, end):
         ix = int(math.floor((x[i] - x0) / dx))
         ix = min(max(ix, 0), nx - 1)
         iy = 0
@@ -496,10 +505,8 @@ def _counting_sort(cell, ncells, offsets, perm):
         fill[c] += 1
 
 
-@kernel(parallel=True)
-def _permute(a, perm, scratch):
-    """``a[:] = a[perm]`` through ``scratch`` (no allocation)."""
-    for k in numba.prange(perm.size):
-        scratch[k] = a[perm[k]]
-    for k in numba.prange(perm.size):
-        a[k] = scratch[k]
+@kernel
+def _gather(a, perm, out, first, end):
+    """``out[k] = a[perm[k]]`` for ``k`` in ``first:end``."""
+    for k in range(first, end):
+        out[k] = a[perm[k]]

@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-import numba
 import numpy as np
 
 from spraysolver.grid import Grid
@@ -27,6 +26,7 @@ from spraysolver.spray.parcels import (
     Tally,
     droplet_mass,
 )
+from spraysolver.threads import run_pieces
 
 _PI6 = math.pi / 6.0
 
@@ -46,20 +46,18 @@ def liquid_totals(d, T, u, v, count, fuel):
     return mass, mom_x, mom_y, energy
 
 
-CHECK_CHUNK = 65536
-"""Parcels per piece of ``first_bad_parcel`` (the pieces are shared among the threads)."""
+CHECK_PIECE = 65536
+"""Parcels per piece of ``first_bad_parcel`` (pieces are checked on separate threads)."""
 
 
-@kernel(parallel=True)
-def first_bad_parcel(x, y, u, v, d, T, count):
-    """Index of the first parcel with a non-finite value, ``d < 0``, ``T <= 0`` or
-    ``count < 0``, and the number (0..6) of that field in ``x, y, u, v, d, T, count``;
-    ``(-1, -1)`` if every parcel is sound. Pieces of ``CHECK_CHUNK`` parcels are searched
-    on the threads; the first piece with a bad parcel gives the answer."""
-    n_pieces = -(-x.size // CHECK_CHUNK)
-    found = np.full((n_pieces, 2), -1, dtype=np.int64)
-    for piece in numba.prange(n_pieces):
-        for p in range(piece * CHECK_CHUNK, min((piece + 1) * CHECK_CHUNK, x.size)):
+@kernel
+def first_bad_in_pieces(x, y, u, v, d, T, count, found, first, end):
+    """For the pieces ``first:end`` of ``CHECK_PIECE`` parcels: ``found[piece]`` the index
+    of the first parcel of the piece with a non-finite value, ``d < 0``, ``T <= 0`` or
+    ``count < 0``, and the number (0..6) of that field in ``x, y, u, v, d, T, count``
+    (left as it is if the piece is sound)."""
+    for piece in range(first, end):
+        for p in range(piece * CHECK_PIECE, min((piece + 1) * CHECK_PIECE, x.size)):
             values = (x[p], y[p], u[p], v[p], d[p], T[p], count[p])
             k = -1
             for field in range(7):
@@ -74,16 +72,22 @@ def first_bad_parcel(x, y, u, v, d, T, count):
             if k >= 0:
                 found[piece, 0], found[piece, 1] = p, k
                 break
-    for piece in range(n_pieces):
-        if found[piece, 0] >= 0:
-            return found[piece, 0], found[piece, 1]
-    return -1, -1
 
 
-@kernel(parallel=True)
-def parcel_densities(T, fuel, out):
-    """``out[p] = rho_l(T[p])`` (kg m-3), the parcels shared among the threads."""
-    for p in numba.prange(T.size):
+def first_bad_parcel(*arrays: np.ndarray) -> tuple[int, int]:
+    """``(index, field number)`` of the first unsound parcel of ``x, y, u, v, d, T, count``
+    (``first_bad_in_pieces``), ``(-1, -1)`` if every parcel is sound."""
+    pieces = -(-arrays[0].size // CHECK_PIECE)
+    found = np.full((pieces, 2), -1, dtype=np.int64)
+    run_pieces(first_bad_in_pieces, pieces, *arrays, found)
+    bad = np.flatnonzero(found[:, 0] >= 0)
+    return (int(found[bad[0], 0]), int(found[bad[0], 1])) if bad.size else (-1, -1)
+
+
+@kernel
+def parcel_densities(T, fuel, out, first, end):
+    """``out[p] = rho_l(T[p])`` (kg m-3) for the parcels ``first:end``."""
+    for p in range(first, end):
         out[p] = liquid_density(T[p], fuel)
 
 
@@ -129,7 +133,7 @@ class Spray:
             if n:
                 self.add(batch)
                 rho = np.empty(n)
-                parcel_densities(batch.T, self.fuel_params, rho)
+                run_pieces(parcel_densities, n, batch.T, self.fuel_params, rho)
                 m = batch.count * droplet_mass(batch.d, rho)
                 sums = (np.sum(batch.count), np.sum(m), m @ batch.u, m @ batch.v, m @ batch.T)
                 self.injected.values += (n, *sums)
@@ -146,7 +150,7 @@ class Spray:
     def densities(self) -> np.ndarray:
         """Liquid density of every parcel at its temperature (kg m-3)."""
         out = np.empty(self.parcels.n)
-        parcel_densities(self.parcels.T, self.fuel_params, out)
+        run_pieces(parcel_densities, self.parcels.n, self.parcels.T, self.fuel_params, out)
         return out
 
     def totals(self) -> tuple[float, float, float, float]:

@@ -35,6 +35,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("spraysolver", "registry"),
     (
         "jit",
+        "threads",
         "vecmath",
         "grid",
         "gas.models",
