@@ -16,6 +16,11 @@ MIN_CELLS_PER_THREAD = 2048
 """Cells a thread of the gas step gets at least (a 64 x 32 mesh per thread: about 0.1 ms
 of work per stage, against the 10-40 us of starting the threads; smaller meshes run on one)."""
 
+BANDS_PER_THREAD = 4
+"""Bands of rows per thread in a stage (``threads.run_pieces``): a thread slowed down by
+another process hands its remaining bands to the others. Each band computes one row of y
+faces twice (8 bands on 512 rows: 0.7 % more faces)."""
+
 
 class Gas:
     """Compressible two-species gas advanced by MUSCL + Riemann-solver finite volumes.
@@ -102,6 +107,7 @@ class Gas:
         run_pieces(
             self._stage, self.grid.ny, W, self.U, self._U0, self.source, a, b, dt,
             self._geometry, self.thermo, self._fuel, self._carrier,
+            tasks_per_thread=BANDS_PER_THREAD,
         )  # fmt: skip
 
     def interior(self, array: np.ndarray) -> np.ndarray:

@@ -414,6 +414,9 @@ def _boundaries(x, y, u, v, status, bounds, codes, dim, first, end):
     for i in range(first, end):
         if status[i] >= DEAD:
             continue
+        inside = bounds[0] < x[i] < bounds[1]
+        if inside and (dim == 1 or bounds[2] < y[i] < bounds[3]):
+            continue  # strictly inside: no side applies (most parcels, most steps)
         settled = False
         for _ in range(_MAX_BOUNCES):
             x[i], u[i], moved_x, sx = _side(x[i], u[i], bounds[0], bounds[1], codes[0], codes[1])

@@ -21,11 +21,11 @@ from helpers import CASES
 
 from spraysolver.coupling.parcel_step import CHUNK
 
-INJECTED_2D = ("parcels.n_ref=200000", "time.end=1.6e-4", "output.interval=8e-5")
+INJECTED_2D = ("parcels.n_ref=400000", "time.end=8e-5", "output.interval=4e-5")
 """The injected spray of cases/injected-spray-2d (64 x 64 cells, two-way, a volume
-injector, Strang splitting, midpoint sampling across periodic sides) over 560 steps, with
+injector, Strang splitting, midpoint sampling across periodic sides) over 280 steps, with
 32000 parcels in flight at the end; 4096 cells give the gas two row bands."""
-CLOUD_1D = ("parcels.n_ref=32768", "time.end=2.5e-4", "output.interval=1.25e-4")
+CLOUD_1D = ("parcels.n_ref=32768", "time.end=1.2e-4", "output.interval=6e-5")
 """The evaporating cloud of cases/evaporating-cloud-1d (two-way) with 32768 parcels."""
 
 
@@ -44,10 +44,9 @@ def run(case: str, out: Path, threads: int, *overrides: str) -> Path:
 
 @pytest.mark.parametrize(
     ("deposition", "threads"),
-    [("linear", (1, 2, 3)), ("epanechnikov", (1, 3))],
+    [("linear", (1, 2, 3)), ("nearest", (1, 3)), ("quadratic", (1, 3)), ("epanechnikov", (1, 3))],
 )
 def test_injected_2d_spray_is_identical_for_any_thread_count(tmp_path, deposition, threads):
-    # the other deposition kernels: tests/unit/test_parcel_step.py, chunk by chunk
     overrides = (*INJECTED_2D, f'coupling.deposition="{deposition}"')
     outs = [run("injected-spray-2d", tmp_path / f"t{n}", n, *overrides) for n in threads]
     record = json.loads((outs[0] / "run.json").read_text())
