@@ -123,9 +123,20 @@ def _run_and_compare(gas, base) -> None:
     assert np.all(change[[0, 3]] > 1e-4), "the flow must evolve for agreement to mean much"
 
 
+FAST_PAIRS = {("first-order", "rusanov"), ("minmod", "hllc"), ("van-leer", "rusanov"),
+              ("mc", "hllc")}  # fmt: skip
+"""The (limiter, flux) pairs of the fast set: every limiter and every flux at least once.
+Each pair is its own compiled stage kernel (about 15 s to compile), so the other four pairs
+are in the slow set."""
+SCHEMES = [
+    pytest.param(limiter, flux, marks=() if (limiter, flux) in FAST_PAIRS else pytest.mark.slow)
+    for limiter in numpy_gas.LIMITERS
+    for flux in numpy_gas.FLUXES
+]
+
+
 @pytest.mark.parametrize("state", list(STATES))
-@pytest.mark.parametrize("flux", numpy_gas.FLUXES)
-@pytest.mark.parametrize("limiter", numpy_gas.LIMITERS)
+@pytest.mark.parametrize(("limiter", "flux"), SCHEMES)
 def test_agrees_with_numba_periodic(state: str, flux: str, limiter: str) -> None:
     _run_and_compare(*_pair(state, limiter, flux))
 
