@@ -154,8 +154,8 @@ cost of zero.
 A five-level study of the four named rules on `cases/evaporating-cloud-1d` (the file in a
 directory next to the case). The reference is sampled on a lattice, so its own parcel
 noise is far below that of any level. The `b3` rule multiplies the parcels per cell by 8
-per level, so it stops at 128 cells: on the 2-core development VM (about 0.28 us per
-parcel-step with two runs at a time) its 256-cell level alone would cost about 420 s per
+per level, so it stops at 128 cells: on the 2-core development VM (about 0.21 us per
+parcel-step on one core) its 256-cell level alone would cost about 310 s of one core per
 seed (1.5e9 parcel-steps), while the whole study below takes about 220 s of one core.
 Check the cost with `campaign plan` after a small pilot.
 
