@@ -1,7 +1,7 @@
 """``spraysolver bench campaign``: a small fixed campaign run end to end by the scheduler.
 
-The campaign (``bench_cases/campaign-1d``, 13 runs of the evaporating cloud whose costs
-differ by a factor of about 30) is run twice into temporary directories:
+The campaign (``bench_cases/campaign-1d``, 17 runs of the evaporating cloud whose costs
+differ by a factor of about 300) is run twice into temporary directories:
 
 1. every run alone, one after the other, in this process on one thread (the numba cache is
    loaded by an untimed warm-up run first): the sum of their wall times is the campaign's
@@ -12,9 +12,7 @@ differ by a factor of about 30) is run twice into temporary directories:
 
 The issue's bound is ``1.15 * max(total / cores, longest)``; ``meets_target`` says whether
 the wall time is within it. ``same_results`` checks that both passes wrote the same
-``campaign.nc`` (the schedule never changes a result). Until the kernels are threaded, a
-run given more than one thread only shares its cores among idle threads, so the figure is
-correct but not better than with one thread per run.
+``campaign.nc`` (the schedule never changes a result).
 """
 
 from __future__ import annotations

@@ -70,7 +70,7 @@ from spraysolver.spray.parcels import ALIVE, DEAD, Parcels
 from spraysolver.threads import run_pieces, threads_for
 
 BLOCK = 256
-"""Parcels per block: the block arrays (``N_GAS + N_SAVED + N_EXCHANGE`` rows, 34 KiB)
+"""Parcels per block: the block arrays (``N_GAS + N_SAVED + N_EXCHANGE`` rows, 36 KiB)
 fit in a 48 KiB L1 data cache, and the block is long enough for the per-block overheads to
 vanish next to 256 droplet steps."""
 N_GAS = 6
@@ -81,12 +81,12 @@ T), and 1.0 for a parcel that is stepped (``ALIVE`` and d > 0), else 0.0."""
 CHUNK = 32 * BLOCK
 """Parcels per chunk, the unit of work of a thread (8192 parcels, a few milliseconds of
 work): large enough for the window of a chunk of cell-ordered parcels to be a few rows of
-the mesh (the windows then add about 5 bytes per parcel at 1e6 parcels on 256 x 256
+the mesh (the windows then add about 10 bytes per parcel at 1e6 parcels on 256 x 256
 cells), small enough for 1e6 parcels to give 122 chunks to share among the threads."""
 WINDOW_SLACK = 2
 """``ParcelStep.advance``: sort the parcels again once their deposition windows hold
-twice the rows they would in cell order (a sort costs about as much as a seventh of a
-parcel step; parcels that move less than a cell per step stay near that order for many
+twice the rows they would in cell order (a sort costs about an eighth of a parcel
+step; parcels that move less than a cell per step stay near that order for many
 steps)."""
 TASKS_PER_THREAD = 4
 """Ranges of chunks per thread in a step (``threads.run_pieces``): a thread that is done

@@ -1,5 +1,5 @@
 """``spraysolver bench campaign``: its record and its shipped campaign (``-m slow``: the
-workload runs the 13-run campaign twice, about 20 s). No speed is asserted."""
+workload runs the 17-run campaign twice, about a minute). No speed is asserted."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def test_the_bench_campaign_runs_the_shipped_example_case():
 def test_bench_campaign_record(capsys):
     assert cli.main(["bench", "campaign", "--json"]) == 0
     record = json.loads(capsys.readouterr().out)
-    assert record["workload"] == "campaign" and record["runs"] == 13
+    assert record["workload"] == "campaign" and record["runs"] == 17
     assert record["same_results"] is True
     total, longest = record["single_thread_total_s"], record["longest_run_s"]
     assert 0 < longest < total
