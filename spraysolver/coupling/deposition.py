@@ -59,12 +59,13 @@ continuous so the rule does not matter for them. A parcel outside the domain is 
 The per-parcel deposit functions add ``amount[k] * w`` into the fields ``A[k]`` of a 3D
 array ``A`` (components, rows, cols), for a tuple ``amount`` of one value per component:
 the weights are computed once for all the quantities a parcel exchanges (mass, momentum,
-energy). The columns of ``A`` are those of the ghosted gas arrays; its rows are a *window*
-``win = (first, ny)`` of the mesh rows: interior row ``j`` is ``A[:, (j - first) mod ny]``.
-A whole ghosted array is the window ``(-gy, ny)``; the parcel step gives each chunk of parcels
-a window of the few rows it reaches (``row_reach``). ``deposit`` is the single-field array
-form. Amounts are totals per cell, not divided by the cell volume: the caller converts to a
-volumetric rate.
+energy). The columns of ``A`` are those of the ghosted gas arrays; a *window*
+``win = (first, ny, base)`` says where the mesh rows are: interior row ``j`` is
+``A[:, base + (j - first) mod ny]``. A whole ghosted array is the window ``(-gy, ny, 0)``;
+the parcel step gives each chunk of parcels a window of the few rows it reaches
+(``row_reach``), at rows ``base`` on of one array shared by the chunks. ``deposit`` is the
+single-field array form. Amounts are totals per cell, not divided by the cell volume: the
+caller converts to a volumetric rate.
 """
 
 from __future__ import annotations
@@ -178,6 +179,7 @@ def _add(A, win, row, col, amount, w):
     r = row - win[0]
     if r < 0:
         r += win[1]
+    r += win[2]
     for k in range(len(amount)):
         A[k, r, col] += amount[k] * w
 
@@ -303,6 +305,6 @@ def deposit(
     assert kind != DEPOSIT_EPANECHNIKOV or positive, "Epanechnikov bandwidth must be positive"
     assert_inside(px, py, g)
     A = A.reshape((1, A.shape[0], A.shape[1]))  # one component: the per-parcel layout
-    whole = (-g.gy, g.ny)  # the ghosted array as a window
+    whole = (-g.gy, g.ny, 0)  # the ghosted array as a window
     for p in range(px.shape[0]):
         deposit_parcel(kind, A, whole, (amounts[p],), px[p], py[p], g, bc, h)

@@ -210,9 +210,11 @@ def _chunk_step_for(drag: int, heat: int, evaporation: int):
         fuel, carrier, model = droplet
         n = u.shape[0]
         for c in range(chunk_first, chunk_end):
-            window = windows[:, offsets[c] : offsets[c + 1]]
-            window[:] = 0.0
-            win = (first[c], g.ny)
+            for k in range(N_SOURCES):
+                for r in range(offsets[c], offsets[c + 1]):
+                    for i in range(windows.shape[2]):
+                        windows[k, r, i] = 0.0
+            win = (first[c], g.ny, offsets[c])
             gas = np.empty((N_GAS, BLOCK))
             saved = np.empty((N_SAVED, BLOCK))
             exchange = np.empty((N_EXCHANGE, BLOCK))
@@ -230,7 +232,7 @@ def _chunk_step_for(drag: int, heat: int, evaporation: int):
                     evaporation, exchange,
                 )  # fmt: skip
                 shortest = deposit_and_move(
-                    kind, window, win, inv_volume_dt, g, bc, h, parcels, start, stop, dt,
+                    kind, windows, win, inv_volume_dt, g, bc, h, parcels, start, stop, dt,
                     saved, exchange, lifetime_floor,
                 )  # fmt: skip
                 lifetime = min(lifetime, shortest)

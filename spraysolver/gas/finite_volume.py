@@ -188,9 +188,11 @@ def _stencil_rows(A, j, dj, di, i0):
 def copy_state(source: np.ndarray, target: np.ndarray, first: int, end: int) -> None:
     """``target[...] = source`` for the rows ``first:end`` of the ``nvar * rows`` rows of two
     ``(nvar, rows, cols)`` arrays (the Runge-Kutta ``U0 <- U`` of every step, by pieces)."""
-    rows = source.shape[1]
+    rows, cols = source.shape[1], source.shape[2]
     for n in range(first, end):
-        target[n // rows, n % rows] = source[n // rows, n % rows]
+        k, j = n // rows, n % rows
+        for i in range(cols):
+            target[k, j, i] = source[k, j, i]
 
 
 @kernel
