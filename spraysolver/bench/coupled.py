@@ -167,7 +167,7 @@ def _standalone_gas(sim, U: np.ndarray, dt: float, steps: int) -> float:
 
 def _standalone_parcels(sim, dt: float, steps: int) -> float:
     """Median time of the parcel kernel alone on copies of the same parcels (s)."""
-    from spraysolver.coupling.parcel_step import parcel_step_kernel
+    from spraysolver.coupling.parcel_step import StepInputs, parcel_step_kernel
 
     c, spray = sim.case.coupling, sim.spray
     kernel = parcel_step_kernel(c.interpolation, c.deposition, spray.codes)
@@ -179,9 +179,10 @@ def _standalone_parcels(sim, dt: float, steps: int) -> float:
         t0 = time.perf_counter()
         parcels = (p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status)
         droplet = (spray.fuel_params, spray.carrier_params, spray.model_params)
-        kernel(
+        inputs = StepInputs(
             W, sim.gas.thermo, S, 1.0 / (sim.grid.cell_volume * dt), sim.grid.geometry,
-            sim.coupler._bc, sim.coupler._h, parcels, dt, droplet, True, 0.0,
+            sim.coupler._bc, sim.coupler._h, dt, droplet, True, 0.0,
         )  # fmt: skip
+        kernel(inputs, parcels)
         times.append(time.perf_counter() - t0)
     return median_spread(times)["median"]

@@ -454,7 +454,7 @@ def parcels_workload(
     (``u, v, d, T, x, y``) and of each deposited source component after one step of each
     from the same state: both must do the same work for the ratio to mean anything."""
     from spraysolver.coupling.deposition import boundary_codes
-    from spraysolver.coupling.parcel_step import parcel_step_kernel
+    from spraysolver.coupling.parcel_step import StepInputs, parcel_step_kernel
     from spraysolver.spray.droplet import resolve_models
     from spraysolver.spray.fuels import AIR, FUELS, liquid_density
     from spraysolver.spray.models import droplet_parameters
@@ -482,8 +482,9 @@ def parcels_workload(
     def step(state):
         # the store's arrays are the state's, so a sort the step makes is the state's too;
         # then the periodic wrap of a run's step (Parcels.apply_boundaries)
-        kernel.advance(state["store"], gas.grid, gas.W, gas.thermo, S, scale, bc, (1.0, 1.0),
-                       dt, droplet, False, 0.0)  # fmt: skip
+        inputs = StepInputs(gas.W, gas.thermo, S, scale, grid_args, bc, (1.0, 1.0), dt, droplet,
+                            False, 0.0)  # fmt: skip
+        kernel.advance(state["store"], gas.grid, inputs)
         state["store"].apply_boundaries(gas.grid, bc, rho_l)
 
     def fresh():
@@ -612,12 +613,13 @@ def droplet_pass_ns(state0: dict, gas, dt: float, droplet: tuple, repeats: int =
     seen = (rho, u, v, T_g, p, Y)
     advance = droplet_kernel(*resolve_models(*PARCEL_MODELS))
     count, exchange = state0["count"][:n], np.empty((N_EXCHANGE, n))
+    steps = np.full(n, dt)
     best = np.inf
     for _ in range(repeats + 1):  # the first call compiles or loads the kernel
         states = [tuple(state0[k][:n].copy() for k in ("u", "v", "d", "T")) for _ in range(20)]
         start = time.perf_counter()
         for state in states:
-            advance(state, count, seen, dt, *droplet, exchange)
+            advance(state, count, seen, steps, *droplet, exchange)
         best = min(best, (time.perf_counter() - start) / (20 * n))
     return best * 1e9
 

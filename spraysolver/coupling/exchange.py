@@ -33,7 +33,7 @@ import numpy as np
 
 from spraysolver.coupling.deposition import bandwidth_cells, boundary_codes
 from spraysolver.coupling.models import DEPOSITION, INTERPOLATION, SPLITTING
-from spraysolver.coupling.parcel_step import parcel_step_kernel
+from spraysolver.coupling.parcel_step import StepInputs, parcel_step_kernel
 from spraysolver.gas.solver import Gas
 from spraysolver.gas.thermo import NVAR
 from spraysolver.spray.spray import Spray
@@ -78,18 +78,20 @@ class Coupler:
 
     def step(self, spray: Spray, t: float, dt: float) -> None:
         """Advance gas and spray from ``t`` to ``t + dt`` (s)."""
-        spray.inject(t, dt)
         if self.splitting == "strang":
             self.gas.advance(0.5 * dt)
-            self._parcels(spray, dt, midpoint=True)
+            self._parcels(spray, t, dt, midpoint=True)
             self.gas.advance(0.5 * dt)
         else:
             self.gas.advance(dt)
-            self._parcels(spray, dt, midpoint=False)
+            self._parcels(spray, t, dt, midpoint=False)
         spray.apply_boundaries(self.gas.grid)  # its compaction also drops the evaporated
 
-    def _parcels(self, spray: Spray, dt: float, midpoint: bool) -> None:
-        """The operator ``P(dt)``: parcel step, then ``U += S dt`` with two-way coupling."""
+    def _parcels(self, spray: Spray, t: float, dt: float, midpoint: bool) -> None:
+        """The operator ``P(dt)``: the parcel step of the parcels in flight, then the release
+        of the parcels due in ``[t, t + dt)`` and their step over the rest of it (``dt`` less
+        their delay, ``Spray.inject``), sampling the same gas; then ``U += S dt`` with
+        two-way coupling (both steps deposit into ``S``)."""
         gas, S = self.gas, self.source
         if midpoint and self.two_way:
             np.multiply(S, 0.5 * dt, out=self._U_mid)
@@ -102,10 +104,15 @@ class Coupler:
         if self._kernel is None:  # bound at the first step: the model codes are the spray's
             self._kernel = parcel_step_kernel(*self._schemes, spray.codes)
         droplet = (spray.fuel_params, spray.carrier_params, spray.model_params)
-        self.lifetime = self._kernel.advance(
-            p, gas.grid, W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), self._bc, self._h,
-            dt, droplet, midpoint, self.lifetime_floor,
+        inputs = StepInputs(
+            W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), gas.grid.geometry, self._bc,
+            self._h, dt, droplet, midpoint, self.lifetime_floor,
         )  # fmt: skip
+        self.lifetime = self._kernel.advance(p, gas.grid, inputs)
+        new, delay = spray.inject(t, dt)
+        if delay.size:
+            released = tuple(a[new] for a in p.arrays)
+            self.lifetime = min(self.lifetime, self._kernel(inputs, released, delay))
         if self.two_way:
             np.multiply(S, dt, out=self._U_mid)
             gas.U += self._U_mid

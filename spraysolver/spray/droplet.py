@@ -464,7 +464,9 @@ def droplet_step(state, gas, dt, fuel, carrier, codes, model):
 def droplet_pass(state, count, gas, dt, fuel, carrier, model, drag, heat, evaporation, exchange):
     """The loop of ``advance_droplets`` (same arguments, the model codes as three integers
     that must be compile-time constants: ``droplet_kernel`` and the parcel step pass their
-    own constants, so that a kernel is compiled once per combination of models).
+    own constants, so that a kernel is compiled once per combination of models). ``dt`` is
+    an array: droplet ``i`` is advanced by ``dt[i]`` (s; a parcel released during a step
+    takes only the rest of it, ``coupling.parcel_step``).
 
     This is the loop that must run in SIMD registers: the model codes are literals
     (``numba.literally``), so that the models not chosen are compiled out instead of
@@ -480,7 +482,7 @@ def droplet_pass(state, count, gas, dt, fuel, carrier, model, drag, heat, evapor
     for i in range(u.size):
         live = d[i] > 0.0
         gas_i = (rho_g[i], u_g[i], v_g[i], T_g[i], p_g[i], Y_g[i])
-        res = droplet_step((u[i], v[i], d[i], T[i]), gas_i, dt, fuel, carrier, codes, model)
+        res = droplet_step((u[i], v[i], d[i], T[i]), gas_i, dt[i], fuel, carrier, codes, model)
         u[i] = res[0] if live else u[i]
         v[i] = res[1] if live else v[i]
         d[i] = res[2] if live else d[i]
@@ -511,14 +513,15 @@ def advance_droplets(
     state: tuple[np.ndarray, ...],
     count: np.ndarray,
     gas: tuple[np.ndarray, ...],
-    dt: float,
+    dt: float | np.ndarray,
     fuel: np.ndarray,
     carrier: np.ndarray,
     codes: tuple[int, int, int],
     model: np.ndarray,
     exchange: np.ndarray,
 ) -> None:
-    """Advance every droplet by ``dt`` in place and write the parcel exchanges.
+    """Advance every droplet by ``dt`` (s; one step for all, or one per droplet) in place
+    and write the parcel exchanges.
 
     Arrays of length n (float64): droplet ``state = (u, v, d, T)`` (m s-1, m s-1, m, K),
     ``count`` (droplets per parcel), and the gas seen by each parcel ``gas = (rho_g, u_g, v_g,
@@ -530,6 +533,8 @@ def advance_droplets(
     left as they are (zero
     exchange).
     """
+    steps = np.full(count.size, dt, dtype=np.float64) if np.ndim(dt) == 0 else dt
     droplet_kernel(*(int(code) for code in codes))(
-        tuple(state), count, tuple(gas), dt, fuel, carrier, model, exchange
-    )
+        tuple(state), count, tuple(gas), np.ascontiguousarray(steps), fuel, carrier, model,
+        exchange,
+    )  # fmt: skip

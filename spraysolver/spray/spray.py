@@ -121,12 +121,15 @@ class Spray:
         """Append a batch of parcels (an initial cloud, or injected parcels)."""
         self.parcels.add_batch(batch)
 
-    def inject(self, t: float, dt: float) -> int:
-        """Release the parcels every injector owes for ``[t, t + dt)``; returns how many.
-
-        They enter at the start of the step in which they are due (a timing error below one
-        step; the mass released is exact, see ``Injector.parcels_for_step``)."""
-        added = 0
+    def inject(self, t: float, dt: float) -> tuple[slice, np.ndarray]:
+        """Append the parcels every injector owes for ``[t, t + dt)`` (s) to the store, as
+        they are at release, and tally them in ``injected``. Returns where they are in the
+        store and each one's delay ``t_k - t`` (s) from the step's start to its release
+        time ``t_k`` (``Injector.parcels_for_step``; within ``[0, dt]``): the step that
+        creates a parcel advances it by ``dt - delay`` only (``coupling.parcel_step``), so
+        it enters when it is due, not at the start of the step."""
+        start = self.parcels.n
+        delays = []
         for injector in self.injectors:
             batch = injector.parcels_for_step(t, dt)
             n = batch.x.size
@@ -137,8 +140,9 @@ class Spray:
                 m = batch.count * droplet_mass(batch.d, rho)
                 sums = (np.sum(batch.count), np.sum(m), m @ batch.u, m @ batch.v, m @ batch.T)
                 self.injected.values += (n, *sums)
-                added += n
-        return added
+                delays.append(np.clip(batch.t_inject - t, 0.0, dt))
+        delay = np.concatenate(delays) if delays else np.empty(0)
+        return slice(start, self.parcels.n), delay
 
     def first_bad(self) -> tuple[int, str]:
         """``(index, field name)`` of the first non-finite or non-physical parcel, or

@@ -335,7 +335,7 @@ def test_the_droplet_pass_is_vectorised_without_libm_calls():
     fresh = numba.njit(error_model="numpy")(droplet_pass.py_func)
     n = 16
     state = tuple(np.full(n, x) for x in (5.0, 0.0, 30e-6, 300.0))
-    fresh(state, np.ones(n), tuple(gas(n=n)), 1e-5, FUELS["n-heptane"].params, CARRIER,
+    fresh(state, np.ones(n), tuple(gas(n=n)), np.full(n, 1e-5), FUELS["n-heptane"].params, CARRIER,
           droplet_parameters({}), *resolve_models("schiller-naumann", "ranz-marshall", "spalding"),
           np.zeros((5, n)))  # fmt: skip
     asm = fresh.inspect_asm(fresh.signatures[0])

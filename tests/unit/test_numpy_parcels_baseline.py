@@ -36,7 +36,7 @@ def case():
 
 def numba_step(gas, state, dt, grid_args, fuel, carrier, codes):
     from spraysolver.coupling.deposition import boundary_codes
-    from spraysolver.coupling.parcel_step import parcel_step_kernel
+    from spraysolver.coupling.parcel_step import StepInputs, parcel_step_kernel
 
     s = {k: v.copy() for k, v in state.items()}
     S = np.zeros_like(gas.source)
@@ -47,8 +47,8 @@ def numba_step(gas, state, dt, grid_args, fuel, carrier, codes):
 
     parcels = tuple(s[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
     droplet = (fuel.params, carrier.params, droplet_parameters({}))
-    kernel(gas.W, gas.thermo, S, scale, grid_args, bc, (1.0, 1.0), parcels, dt, droplet, False,
-           0.0)  # fmt: skip
+    kernel(StepInputs(gas.W, gas.thermo, S, scale, grid_args, bc, (1.0, 1.0), dt, droplet, False,
+                      0.0), parcels)  # fmt: skip
     return s, S
 
 

@@ -10,7 +10,7 @@ from helpers import shipped_case
 from spraysolver.coupling.deposition import boundary_codes, deposit
 from spraysolver.coupling.interpolation import interpolate
 from spraysolver.coupling.models import DEPOSITION, INTERPOLATION
-from spraysolver.coupling.parcel_step import CHUNK, parcel_step_kernel
+from spraysolver.coupling.parcel_step import CHUNK, StepInputs, parcel_step_kernel
 from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y
 from spraysolver.simulation import Simulation
 from spraysolver.spray.droplet import advance_droplets, resolve_models
@@ -49,8 +49,8 @@ def run_fused(sim, state, dt, interpolation="linear", deposition="linear"):
     kernel = parcel_step_kernel(interpolation, deposition, CODES)
     parcels = tuple(state[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
     droplet = (FUEL.params, AIR.params, droplet_parameters({}))
-    kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, grid_args, bc, (1.5, 1.5), parcels, dt,
-           droplet, False, 0.0)  # fmt: skip
+    kernel(StepInputs(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, grid_args, bc, (1.5, 1.5), dt,
+                      droplet, False, 0.0), parcels)  # fmt: skip
     return S
 
 
@@ -177,8 +177,8 @@ def test_chunked_deposition_is_the_chunks_added_in_order_for_any_threads(kind, s
         state = {k: v.copy() for k, v in state0.items()}
         S = np.zeros_like(sim.gas.source)
         arrays = tuple(state[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
-        kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, sim.grid.geometry, bc, h, arrays,
-               dt, droplet, False, 0.0)  # fmt: skip
+        kernel(StepInputs(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, sim.grid.geometry, bc, h,
+                          dt, droplet, False, 0.0), arrays)  # fmt: skip
         np.testing.assert_array_equal(S, expected)
     set_threads(None)
     if order == "by cell" and h[1] < 3:  # cell order keeps the windows to a few rows
