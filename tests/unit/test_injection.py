@@ -527,3 +527,35 @@ def test_volume_injector_rate_integrates_to_the_flow_rate_and_1d():
     assert len(batch) == 3000 and np.all(batch.y == 0.0) and np.all(batch.v == 0.0)
     assert np.all(batch.u == 10.0)  # in 1D only the sign of direction[0] counts
     assert line.position is None  # no nozzle: no penetration diagnostic
+
+
+def _volume_cell_error(sampling: str, ppc: int, nx: int = 64) -> float:
+    """Relative RMS error of the mass a 2D volume injector releases into each cell of an
+    ``nx`` x ``nx`` mesh, against its profiles (those of ``cases/injected-spray-2d``)."""
+    fx, fy = FourierProfile(1.0, cos=(0.5,)), FourierProfile(1.0, sin=(0.5,))
+    n = ppc * nx * nx
+    inj = VolumeInjector(
+        x_range=(0.0, 1.0), y_range=(0.0, 1.0), direction=(1.0, 1.0), speed=0.0,
+        profile_x=fx, profile_y=fy, mass_flow_rate=1.0, start=0.0, duration=1.0,
+        size=DISTRIBUTIONS["rr-3"], rho_l=RHO_L, T=300.0, n_parcels=n,
+        rng=injector_stream(3, 0), sampling=sampling, dim=2,
+    )  # fmt: skip
+    batch = inj.parcels_for_step(0.0, 1.0)
+    edges = np.linspace(0.0, 1.0, nx + 1)
+    released, _, _ = np.histogram2d(batch.y, batch.x, bins=(edges, edges))
+    exact = n * np.outer(np.diff(fy.cdf(edges)), np.diff(fx.cdf(edges)))
+    return float(np.sqrt(np.mean((released / exact - 1.0) ** 2)))
+
+
+def test_lattice_volume_injector_fills_the_cells_of_a_2d_mesh():
+    """A 2D volume injector's ``lattice`` gives its two positions Roberts' R_2 and the size
+    another generator (``kronecker_alphas``). Relative RMS error of the mass per cell on
+    64^2 at 4, 16, 64 parcels per cell, measured: 0.28, 0.094, 0.032 (a slope near -1, as a
+    low-discrepancy set should have); with the first two coordinates of R_3, as before,
+    1.00, 0.71, 0.19: worse than random points (0.56, 0.29, 0.145), which made the error of
+    the 2D lattice campaigns a parcel error."""
+    lattice = [_volume_cell_error("lattice", ppc) for ppc in (4, 16, 64)]
+    # a lattice has no seed: these are exact figures, not samples. 0.15 and 6 sit between
+    # R_2's (0.094, ratio 8.8) and R_3's (0.71, 5.3) or random points' (0.29, 3.9)
+    assert lattice[1] < 0.15, lattice
+    assert lattice[0] / lattice[2] > 6.0, lattice
