@@ -130,8 +130,8 @@ class Tally:
 class ParcelBatch:
     """A batch of new parcels (what injectors and initial clouds return), SI units.
 
-    ``t_inject`` (s) is the release time of each parcel for injectors (empty for a cloud): a
-    stepper may advance a parcel by ``t + dt - t_inject`` in the step that creates it.
+    ``t_inject`` (s) is the release time of each parcel for injectors (empty for a cloud):
+    the step that creates a parcel advances it by ``t + dt - t_inject`` (``Spray.inject``).
     """
 
     x: np.ndarray
