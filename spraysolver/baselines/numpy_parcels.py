@@ -63,12 +63,7 @@ import time
 
 import numpy as np
 
-from spraysolver.gas.thermo import R_UNIVERSAL
-from spraysolver.spray.droplet import X_MAX
-from spraysolver.spray.fuels import (
-    ANT_A,
-    ANT_B,
-    ANT_C,
+from spraysolver.materials.air import (
     C_CBRT_DIFF_VOLUME,
     C_CP,
     C_K_REF,
@@ -78,6 +73,12 @@ from spraysolver.spray.fuels import (
     C_T_K,
     C_T_MU,
     C_W,
+    R_UNIVERSAL,
+)
+from spraysolver.materials.fuels import (
+    ANT_A,
+    ANT_B,
+    ANT_C,
     CBRT_DIFF_VOLUME,
     CLAUSIUS_A,
     CP_L0,
@@ -99,6 +100,7 @@ from spraysolver.spray.fuels import (
     W_V,
     WATSON_N,
 )
+from spraysolver.spray.droplet import X_MAX
 from spraysolver.spray.parcels import ALIVE, DEAD
 
 KINK_MARGIN = 0.5
@@ -110,7 +112,7 @@ CHUNK = 16384
 streaming through memory (about 1.6x faster than whole arrays of 1e6 parcels)."""
 
 
-# --- fuel and film properties (``spraysolver.spray.fuels``), elementwise ------------------
+# --- fuel and film properties (``spraysolver.materials``), elementwise ------------------
 
 
 def density_exponent(T, fuel):
@@ -446,7 +448,8 @@ def _main() -> None:
     parser.add_argument("--steps", type=int, default=2)
     args = parser.parse_args()
     from spraysolver.bench.workloads import parcel_case
-    from spraysolver.spray.fuels import AIR, FUELS
+    from spraysolver.materials.air import AIR
+    from spraysolver.materials.fuels import FUELS
 
     gas, state, dt = parcel_case(args.nx, args.ny, args.n_parcels)
     S = np.zeros_like(gas.source)

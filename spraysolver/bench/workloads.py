@@ -59,8 +59,8 @@ GAS_RATIO_TARGET = 20.0
 
 @cache
 def _mixture():
-    from spraysolver.gas.models import AIR_CP, AIR_MOLAR_MASS
     from spraysolver.gas.thermo import Mixture
+    from spraysolver.materials.air import AIR_CP, AIR_MOLAR_MASS
 
     # air and n-decane vapour (kg/mol, J/(kg K)): gamma runs from 1.40 (Y = 0) to ~1.04 (Y = 1)
     return Mixture.from_species(AIR_MOLAR_MASS, AIR_CP, 0.14228, 1650.0)
@@ -81,7 +81,8 @@ def gas_case(nx: int, ny: int, transport: str = "inviscid"):
     from spraysolver.gas.solver import Gas
     from spraysolver.gas.thermo import primitive_to_conservative
     from spraysolver.grid import Grid
-    from spraysolver.spray.fuels import FUELS, Carrier
+    from spraysolver.materials.air import Carrier
+    from spraysolver.materials.fuels import FUELS
 
     grid = Grid(2, nx, ny, 0.0, 1.0, 0.0, 1.0)
     mixture = _mixture()
@@ -455,8 +456,9 @@ def parcels_workload(
     from the same state: both must do the same work for the ratio to mean anything."""
     from spraysolver.coupling.deposition import boundary_codes
     from spraysolver.coupling.parcel_step import parcel_step_kernel
+    from spraysolver.materials.air import AIR
+    from spraysolver.materials.fuels import FUELS, liquid_density
     from spraysolver.spray.droplet import resolve_models
-    from spraysolver.spray.fuels import AIR, FUELS, liquid_density
     from spraysolver.spray.models import droplet_parameters
     from spraysolver.spray.parcels import FLOAT_FIELDS, SORT_BYTES_PER_PARCEL, Parcels
 

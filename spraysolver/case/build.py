@@ -25,8 +25,9 @@ from spraysolver.gas.boundaries import BoundaryCondition
 from spraysolver.gas.solver import Gas
 from spraysolver.gas.thermo import Mixture
 from spraysolver.grid import Grid
+from spraysolver.materials.air import Carrier
+from spraysolver.materials.fuels import FUELS, Fuel, liquid_density
 from spraysolver.spray.droplet import resolve_models
-from spraysolver.spray.fuels import FUELS, Carrier, Fuel, liquid_density
 from spraysolver.spray.injection import (
     UNIFORM,
     FourierProfile,

@@ -30,7 +30,7 @@ from spraysolver.case.schema import (
     chosen_params,
     owners,
 )
-from spraysolver.gas.models import R_UNIVERSAL
+from spraysolver.materials.air import R_UNIVERSAL
 from spraysolver.spray.models import BYTES_PER_PARCEL
 
 BYTES_PER_CELL = 8 * 5 * 6

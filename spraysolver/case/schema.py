@@ -25,15 +25,8 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
 
 from spraysolver.coupling.models import BANDWIDTH_UNIT, DEPOSITION, INTERPOLATION, SPLITTING
-from spraysolver.gas.models import (
-    AIR_CP,
-    AIR_MOLAR_MASS,
-    FLUX,
-    GAS_SIDES,
-    INTEGRATOR,
-    RECONSTRUCTION,
-    TRANSPORT,
-)
+from spraysolver.gas.models import FLUX, GAS_SIDES, INTEGRATOR, RECONSTRUCTION, TRANSPORT
+from spraysolver.materials.air import AIR_CP, AIR_MOLAR_MASS
 from spraysolver.registry import Registry
 from spraysolver.spray.models import (
     DRAG,
@@ -267,7 +260,7 @@ class InjectorTable(_Strict):
 
 class CustomFuel(_Strict):
     """``[spray.custom_fuel]``: a single-component liquid given by its correlations (used
-    with ``spray.fuel = "custom"``; see ``spraysolver/spray/fuels.py`` for the equations)."""
+    with ``spray.fuel = "custom"``; see ``spraysolver/materials/fuels.py`` for the equations)."""
 
     name: str = Field("custom", description="name shown in outputs")
     molar_mass: Positive = Field(description="molar mass (kg mol-1)")

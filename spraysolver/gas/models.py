@@ -10,14 +10,6 @@ from __future__ import annotations
 
 from spraysolver.registry import Model, Registry
 
-R_UNIVERSAL = 8.314462618
-"""Molar gas constant (J mol-1 K-1), CODATA 2018 (exact)."""
-
-AIR_MOLAR_MASS = 0.0289647
-"""Molar mass of dry air (kg mol-1), the default carrier gas."""
-AIR_CP = 1004.5
-"""Heat capacity at constant pressure of dry air (J kg-1 K-1), the default carrier gas."""
-
 FLUX_HLLC, FLUX_RUSANOV = 0, 1
 FLUX = Registry(
     "flux",

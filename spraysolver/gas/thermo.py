@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spraysolver.gas.models import R_UNIVERSAL
 from spraysolver.jit import kernel
+from spraysolver.materials.air import R_UNIVERSAL
 
 RHO, MOM_X, MOM_Y, ENERGY, RHO_Y = 0, 1, 2, 3, 4
 NVAR = 5

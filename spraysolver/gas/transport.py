@@ -20,7 +20,7 @@ energy equation of the mixture needs.
 Properties at the face: ``T`` and ``Y`` the means of the two cells, ``mu`` (Wilke mixture of
 the carrier's Sutherland viscosity and the vapour's), ``k`` (Wassiljewa/Mason-Saxena) and
 ``rho D`` (ideal-gas density times the Fuller diffusivity, the binary and so the
-mixture-averaged diffusivity) from ``spray.fuels.film_properties``: the same mixture rules
+mixture-averaged diffusivity) from ``materials.film.film_properties``: the same mixture rules
 as the droplet film. Gradients normal to the face are the two-point differences of the
 cell values; tangential ones (2D) the mean of the central differences of the two cells.
 Both are second order on a uniform grid, and each face flux is shared by its two cells,
@@ -38,7 +38,7 @@ import numpy as np
 
 from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
-from spraysolver.spray.fuels import film_properties
+from spraysolver.materials.film import film_properties
 
 
 @kernel(inline="always")

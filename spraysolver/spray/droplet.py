@@ -114,18 +114,17 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from spraysolver import vecmath
 from spraysolver.jit import kernel
-from spraysolver.spray.fuels import (
-    C_W,
+from spraysolver.materials.air import C_W, N_CARRIER_PARAMS
+from spraysolver.materials.film import film_properties
+from spraysolver.materials.fuels import (
     CP_V,
     LN_RHO_B,
-    N_CARRIER_PARAMS,
     N_FUEL_PARAMS,
     T_CRIT,
     W_V,
     WATSON_N,
     density_exponent,
     density_from_exponent,
-    film_properties,
     latent_heat,
     liquid_density,
     liquid_heat_capacity,

@@ -13,8 +13,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from spraysolver.gas.models import SIDE_REFLECT, SIDE_STICK
+from spraysolver.materials.fuel_library import LIBRARY
 from spraysolver.registry import Model, Param, Registry
-from spraysolver.spray.fuel_library import LIBRARY
 
 DRAG_NONE, DRAG_STOKES, DRAG_SCHILLER_NAUMANN = 0, 1, 2
 DRAG = Registry(
@@ -199,7 +199,7 @@ FUEL = Registry(
     "fuel",
     tuple(Model(name, code, data["source"]) for code, (name, data) in enumerate(LIBRARY.items())),
 )
-"""The fuel library by case-file name (``spray.fuels.FUELS`` holds the ``Fuel`` objects)."""
+"""The fuel library by case-file name (``materials.fuels.FUELS`` holds the ``Fuel`` objects)."""
 
 DROPLET_PARAMS: tuple[Param, ...] = DRAG.params() + HEAT.params() + EVAPORATION.params()
 """The droplet models' parameters: the slots, in this order, of the model-parameter array the

@@ -16,7 +16,8 @@ import numpy as np
 
 from spraysolver.grid import Grid
 from spraysolver.jit import kernel
-from spraysolver.spray.fuels import Carrier, Fuel, liquid_density, liquid_enthalpy
+from spraysolver.materials.air import Carrier
+from spraysolver.materials.fuels import Fuel, liquid_density, liquid_enthalpy
 from spraysolver.spray.injection import Injector
 from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import (

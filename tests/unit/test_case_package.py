@@ -24,9 +24,9 @@ import sys
 from spraysolver.cli import main
 code = main(["validate", sys.argv[1]])
 loaded = sorted(m for m in sys.modules if m == "numba" or m.startswith(("numba.", "llvmlite")))
-physics = ("gas", "spray", "coupling")  # their __init__, registries and data are kernel-free
+physics = ("materials", "gas", "spray", "coupling")  # __init__, registries, data: no kernel
 kernels = sorted(m for m in sys.modules if m.count(".") == 2 and m.split(".")[1] in physics
-                 and not m.endswith((".models", ".scaling", ".fuel_library")))
+                 and not m.endswith((".models", ".scaling", ".air", ".fuel_library")))
 print(code, loaded, kernels)
 """
 

@@ -10,10 +10,11 @@ import pytest
 from helpers import X86_SIMD
 from scipy.integrate import solve_ivp
 
-from spraysolver.gas.thermo import R_UNIVERSAL
-from spraysolver.spray import fuels as fl
+from spraysolver.materials import film
+from spraysolver.materials import fuels as fl
+from spraysolver.materials.air import AIR, R_UNIVERSAL
+from spraysolver.materials.fuels import FUELS
 from spraysolver.spray.droplet import advance_droplets, droplet_mass, resolve_models
-from spraysolver.spray.fuels import AIR, FUELS
 from spraysolver.spray.models import droplet_parameters
 
 CARRIER = AIR.params
@@ -167,7 +168,7 @@ def as_rhs(t, y, fuel, g):
     Yf = Ys + (Y_g - Ys) / 3.0
     mu, k, cpf, cpv = film_mixture(Tf, Yf, fuel)
     rhof = p * (1.0 / ((1.0 - Yf) / AIR.molar_mass + Yf / fuel.molar_mass)) / (R_UNIVERSAL * Tf)
-    D = fl.binary_diffusivity(Tf, p, fp, CARRIER)
+    D = film.binary_diffusivity(Tf, p, fp, CARRIER)
     Re = rho_g * abs(u_g - u) * d / mu
     Sh0 = 2.0 + 0.6 * Re**0.5 * (mu / (rhof * D)) ** (1.0 / 3.0)
     Nu0 = 2.0 + 0.6 * Re**0.5 * (mu * cpf / k) ** (1.0 / 3.0)

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from spraysolver.gas.thermo import R_UNIVERSAL
-from spraysolver.spray import fuels as fl
-from spraysolver.spray.fuels import AIR, FUELS, Fuel
+from spraysolver.materials import air, film
+from spraysolver.materials import fuels as fl
+from spraysolver.materials.air import AIR, R_UNIVERSAL
+from spraysolver.materials.fuels import FUELS, Fuel
 
 # Tabulated values. Latent heat at T_boil (kJ mol-1): Majer & Svoboda (1985) via NIST
 # WebBook / CRC Handbook "Enthalpy of vaporization"; at 298.15 K (kJ mol-1): CRC Handbook
@@ -64,7 +65,7 @@ def test_monotone_and_positive_over_validity_range(name):
     assert np.all(cp > 0)
     assert np.all(L > 0) and np.all(np.diff(L) < 0)
     assert np.all(ps > 0) and np.all(np.diff(ps) > 0)
-    D = [fl.binary_diffusivity(x, 1e5, p, AIR.params) for x in T]
+    D = [film.binary_diffusivity(x, 1e5, p, AIR.params) for x in T]
     assert np.all(np.diff(D) > 0) and 2e-6 < D[0] < 3e-5
 
 
@@ -95,8 +96,8 @@ def test_film_density_diffusivity_is_density_times_fuller_and_pressure_free(name
         for pressure in (2e4, 1e5, 3e6):
             inv_W = (1.0 - Y) / AIR.molar_mass + Y / fuel.molar_mass
             rho = pressure / (R_UNIVERSAL * inv_W * T)
-            D = fl.binary_diffusivity(T, pressure, fuel.params, AIR.params)
-            value = fl.film_density_diffusivity(T, Y, fuel.params, AIR.params)
+            D = film.binary_diffusivity(T, pressure, fuel.params, AIR.params)
+            value = film.film_density_diffusivity(T, Y, fuel.params, AIR.params)
             assert value == pytest.approx(rho * D, rel=1e-14)
 
 
@@ -106,19 +107,19 @@ def test_sutherland_in_its_textbook_form():
     T0, S = AIR.T_mu_ref, AIR.sutherland
     for T in (200.0, 300.0, 1000.0, 2500.0):
         textbook = AIR.mu_ref * (T / T0) ** 1.5 * (T0 + S) / (T + S)
-        assert fl.carrier_viscosity(T, AIR.params) == pytest.approx(textbook, rel=1e-14)
+        assert film.carrier_viscosity(T, AIR.params) == pytest.approx(textbook, rel=1e-14)
 
 
 def test_carrier_viscosity_of_air():
     """Sutherland's law against air at 300 K: 1.846e-5 Pa s (Incropera, Table A.4)."""
-    assert fl.carrier_viscosity(300.0, AIR.params) == pytest.approx(1.846e-5, rel=5e-3)
+    assert film.carrier_viscosity(300.0, AIR.params) == pytest.approx(1.846e-5, rel=5e-3)
 
 
 def test_carrier_conductivity_of_air():
     """Sutherland's law for k against air (Incropera, Table A.4): 0.0263 W m-1 K-1 at 300 K,
     0.0373 at 450 K, 0.0469 at 600 K; White quotes 2 % for the law over 170-850 K."""
     for T, k in ((300.0, 0.0263), (450.0, 0.0373), (600.0, 0.0469)):
-        assert fl.carrier_conductivity(T, AIR.params) == pytest.approx(k, rel=0.02)
+        assert film.carrier_conductivity(T, AIR.params) == pytest.approx(k, rel=0.02)
 
 
 def test_custom_fuel_from_dict_round_trip_and_validation():
@@ -170,8 +171,8 @@ def test_derived_slots_are_their_definitions(fuel):
     L_b = fl.latent_heat(fuel.T_boil, p)
     assert p[fl.CLAUSIUS_A] == pytest.approx(L_b * fuel.molar_mass / R_UNIVERSAL, rel=1e-15)
     c = AIR.params
-    assert c.shape == (fl.N_CARRIER_PARAMS,)
-    assert c[fl.C_CBRT_DIFF_VOLUME] ** 3 == pytest.approx(AIR.diffusion_volume, rel=1e-15)
+    assert c.shape == (air.N_CARRIER_PARAMS,)
+    assert c[air.C_CBRT_DIFF_VOLUME] ** 3 == pytest.approx(AIR.diffusion_volume, rel=1e-15)
 
 
 @pytest.mark.parametrize("name", sorted(FUELS))
@@ -257,14 +258,14 @@ def test_film_properties_are_the_textbook_mixture_rules(name):
         x_v = (Y / W[0]) / (Y / W[0] + (1 - Y) / W[1])
         x = (x_v, 1 - x_v)
         cp_v = dippr_107(T, fuel.cp_vapour_film, fuel.molar_mass)
-        mu, k, cp, cpv, rho_D = fl.film_properties(T, Y, fuel.params, AIR.params)
+        mu, k, cp, cpv, rho_D = film.film_properties(T, Y, fuel.params, AIR.params)
         assert mu == pytest.approx(wilke(x, (mu_v, mu_c), W, (mu_v, mu_c)), rel=1e-13)
         assert k == pytest.approx(wilke(x, (mu_v, mu_c), W, (k_v, k_c)), rel=1e-13)
         assert cpv == pytest.approx(cp_v, rel=1e-13)
         assert cp == pytest.approx((1 - Y) * AIR.cp + Y * cp_v, rel=1e-13)
-        assert rho_D == fl.film_density_diffusivity(T, Y, fuel.params, AIR.params)
+        assert rho_D == film.film_density_diffusivity(T, Y, fuel.params, AIR.params)
     # the pure limits are the pure properties exactly
-    assert fl.film_properties(500.0, 0.0, fuel.params, AIR.params)[0] == fl.carrier_viscosity(
+    assert film.film_properties(500.0, 0.0, fuel.params, AIR.params)[0] == film.carrier_viscosity(
         500.0, AIR.params
     )
 

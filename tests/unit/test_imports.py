@@ -9,17 +9,19 @@ a module, else to ``spraysolver.a``.
 Layers, lowest first; a module may import from its own layer or a lower one only:
 
 0. ``spraysolver`` (the version) and ``registry``: the contract of the model families.
-1. ``jit``, ``vecmath``, ``grid``, the registries ``<package>.models``, the fuel data
-   ``spray.fuel_library`` and ``spray.scaling`` (the parcel rule's arithmetic): no kernel
-   in them, so that the case schema above them loads no numba.
-2. ``gas``, ``spray`` (the physics and their kernels; ``gas.transport`` uses the fuel's film
-   properties and ``spray.fuels`` the gas constant, so they share a layer).
-3. ``coupling`` (gas <-> parcels).
-4. ``case`` (schema < errors < rules < load < build, docs).
-5. ``output``, ``checkpoint``, ``dirlock`` (files of a run).
-6. ``simulation`` (the step loop).
-7. ``campaign``, ``analysis``, ``baselines``, ``bench``.
-8. ``cli``, ``__main__``.
+1. ``jit``, ``vecmath``, ``grid``, the registries ``<package>.models``, the air and the fuel
+   data (``materials.air``, ``materials.fuel_library``) and ``spray.scaling`` (the parcel
+   rule's arithmetic): no kernel in them, so that the case schema above them loads no numba.
+2. ``materials`` (the fuels' property kernels and the film rules, used by both phases).
+3. ``gas`` (the finite-volume solver and its kernels).
+4. ``spray`` (parcels, injection and the droplet models; they read the gas state).
+5. ``coupling`` (gas <-> parcels).
+6. ``case`` (schema < errors < rules < load < build, docs).
+7. ``output``, ``checkpoint``, ``dirlock``, ``outdir`` (files of a run).
+8. ``simulation`` (the state and the step).
+9. ``run`` (the run loop and its handlers).
+10. ``campaign``, ``analysis``, ``baselines``, ``bench``.
+11. ``cli``, ``__main__``.
 """
 
 from __future__ import annotations
@@ -40,18 +42,24 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "grid",
         "gas.models",
         "spray.models",
-        "spray.fuel_library",
         "coupling.models",
+        "materials.air",
+        "materials.fuel_library",
         "spray.scaling",
     ),
-    ("gas", "spray"),
+    ("materials",),
+    ("gas",),
+    ("spray",),
     ("coupling",),
     ("case",),
-    ("output", "checkpoint", "dirlock"),
+    ("output", "checkpoint", "dirlock", "outdir"),
     ("simulation",),
+    ("run",),
     ("campaign", "analysis", "baselines", "bench"),
     ("cli", "__main__"),
 )
+KERNEL_LAYERS = (2, 5)
+"""The layers that hold numba kernels: ``materials``, ``gas``, ``spray``, ``coupling``."""
 
 
 def _module_name(path: Path) -> str:
@@ -116,14 +124,40 @@ def test_every_module_has_a_layer():
         layer_of(module)
 
 
-def test_no_upward_imports():
-    upward = sorted(
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Every edge of ``graph`` from a module to one of a higher layer, in words."""
+    return sorted(
         f"{a} (layer {layer_of(a)}) imports {b} (layer {layer_of(b)})"
-        for a, targets in GRAPH.items()
+        for a, targets in graph.items()
         for b in targets
         if layer_of(b) > layer_of(a)
     )
+
+
+def test_no_upward_imports():
+    upward = upward_imports(GRAPH)
     assert not upward, "\n".join(upward)
+
+
+def test_gas_and_spray_are_separate_layers_above_the_materials():
+    materials, gas, spray = (layer_of(f"spraysolver.{m}") for m in ("materials", "gas", "spray"))
+    assert materials < gas < spray
+    assert (
+        layer_of("spraysolver.simulation")
+        < layer_of("spraysolver.run")
+        < layer_of("spraysolver.cli")
+    )
+    # the film rules the gas transport uses are materials, not spray
+    assert "spraysolver.materials.film" in GRAPH["spraysolver.gas.transport"]
+    assert not [m for m in GRAPH["spraysolver.gas.transport"] if m.startswith("spraysolver.spray")]
+
+
+def test_an_arrow_back_up_is_found():
+    """The check itself: a gas module importing a spray module would be reported."""
+    graph = {"spraysolver.gas.transport": {"spraysolver.spray.droplet"}}
+    assert upward_imports(graph) == [
+        "spraysolver.gas.transport (layer 3) imports spraysolver.spray.droplet (layer 4)"
+    ]
 
 
 def _cycles() -> list[list[str]]:
@@ -173,8 +207,8 @@ def test_the_graph_sees_function_local_imports():
 
 
 def test_registries_and_the_case_schema_import_no_kernel():
-    """What ``spraysolver validate`` loads reaches no module of layers 2 and up outside
-    ``case`` (the kernels), except through ``case.build``."""
+    """What ``spraysolver validate`` loads reaches no module of the kernel layers
+    (``materials`` to ``coupling``), except through ``case.build``."""
     seen, todo = set(), ["spraysolver.case.load"]
     while todo:
         module = todo.pop()
@@ -182,5 +216,6 @@ def test_registries_and_the_case_schema_import_no_kernel():
             continue
         seen.add(module)
         todo.extend(GRAPH[module])
-    kernels = sorted(m for m in seen if layer_of(m) in (2, 3))
+    low, high = KERNEL_LAYERS
+    kernels = sorted(m for m in seen if low <= layer_of(m) <= high)
     assert not kernels, kernels

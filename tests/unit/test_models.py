@@ -70,7 +70,7 @@ def test_side_kinds_share_one_set_of_codes():
 
 
 def test_fuel_names_match_the_library():
-    from spraysolver.spray.fuels import FUELS
+    from spraysolver.materials.fuels import FUELS
 
     assert FUEL.names == tuple(FUELS)
 

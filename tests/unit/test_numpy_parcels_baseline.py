@@ -25,7 +25,8 @@ N_PARCELS = 2000
 
 @pytest.fixture(scope="module")
 def case():
-    from spraysolver.spray.fuels import AIR, FUELS
+    from spraysolver.materials.air import AIR
+    from spraysolver.materials.fuels import FUELS
 
     module, why = bench.parcel_numpy_baseline()
     if module is None:

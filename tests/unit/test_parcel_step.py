@@ -12,9 +12,10 @@ from spraysolver.coupling.interpolation import interpolate
 from spraysolver.coupling.models import DEPOSITION, INTERPOLATION
 from spraysolver.coupling.parcel_step import CHUNK, parcel_step_kernel
 from spraysolver.gas.thermo import ENERGY, MOM_X, MOM_Y, RHO, RHO_Y
+from spraysolver.materials.air import AIR
+from spraysolver.materials.fuels import FUELS, liquid_density, liquid_enthalpy
 from spraysolver.simulation import Simulation
 from spraysolver.spray.droplet import advance_droplets, resolve_models
-from spraysolver.spray.fuels import AIR, FUELS, liquid_density, liquid_enthalpy
 from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import ALIVE, DEAD
 from spraysolver.threads import set_threads

@@ -41,10 +41,10 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from spraysolver.gas.thermo import R_UNIVERSAL
-from spraysolver.spray import fuels as fl
+from spraysolver.materials import fuels as fl
+from spraysolver.materials.air import AIR, R_UNIVERSAL
+from spraysolver.materials.fuels import FUELS
 from spraysolver.spray.droplet import advance_droplets, resolve_models
-from spraysolver.spray.fuels import AIR, FUELS
 from spraysolver.spray.injection import InitialCloud, RosinRammler, cloud_stream
 from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import Parcels

@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 from helpers import case_from_dict, shipped_case
 
+from spraysolver.materials.fuels import FUELS, liquid_density
 from spraysolver.simulation import Simulation
-from spraysolver.spray.fuels import FUELS, liquid_density
 
 D = 30e-6  # droplet diameter of both boxes (m)
 

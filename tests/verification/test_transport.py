@@ -34,7 +34,9 @@ from spraysolver.gas.boundaries import BoundaryCondition
 from spraysolver.gas.solver import Gas
 from spraysolver.gas.thermo import Mixture, primitive_to_conservative
 from spraysolver.grid import Grid
-from spraysolver.spray.fuels import FUELS, Carrier, film_properties
+from spraysolver.materials.air import Carrier
+from spraysolver.materials.film import film_properties
+from spraysolver.materials.fuels import FUELS
 
 FUEL = FUELS["n-heptane"]
 MIX = Mixture.from_species(0.0289647, 1004.5, FUEL.molar_mass, FUEL.cp_vapour)

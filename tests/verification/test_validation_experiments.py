@@ -1,7 +1,7 @@
 """Single droplets against published experiments (the data in ``tests/data``, sources there).
 
 Each droplet is advanced by the product's droplet model (``advance_droplets``: Schiller-Naumann
-drag, Ranz-Marshall heating, Spalding evaporation, film properties of ``spray.fuels``) in a
+drag, Ranz-Marshall heating, Spalding evaporation, film properties of ``materials.film``) in a
 fixed, quiescent gas: the experiments are single droplets in a large still chamber, so the
 gas far from the droplet does not change. The evaporation constant ``K = -d(d^2)/dt`` is the
 slope of a least-squares line through the quasi-steady part of the history, the same window
@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 from helpers import DATA
 
-from spraysolver.gas.thermo import R_UNIVERSAL
+from spraysolver.materials.air import AIR, R_UNIVERSAL, Carrier
+from spraysolver.materials.fuels import FUELS
 from spraysolver.spray.droplet import advance_droplets, resolve_models
-from spraysolver.spray.fuels import AIR, FUELS, Carrier
 from spraysolver.spray.models import droplet_parameters
 
 WINDOW = (0.25, 0.75)

@@ -1,9 +1,10 @@
-"""Liquid fuels and the carrier-gas film properties the droplet models need.
+"""Liquid fuels: their properties as ``@kernel`` functions of the temperature.
 
 A fuel is a frozen :class:`Fuel` (plain numbers, validated) whose :attr:`Fuel.params` float64
 array (or its tuple, ``spray.droplet.as_tuples``) is what numba kernels take; every property
 is a small ``@kernel`` function of ``(T, params)``, inlined by LLVM (``spraysolver.jit``).
-Index constants (``W_V``, ``T_BOIL``, ...) name the slots of ``params``.
+Index constants (``W_V``, ``T_BOIL``, ...) name the slots of ``params``; the vapour's film
+properties mixed with the carrier's (viscosity, conductivity, ``rho D``) are in ``materials.film``.
 
 Correlations (T in K, SI results):
 
@@ -45,23 +46,6 @@ Correlations (T in K, SI results):
   mu_data_Perrys_8E_2_312``, ``chemicals.thermal_conductivity.k_data_Perrys_8E_2_314``), and
   the DIPPR-107 ``cp_v(T)`` agrees with that package's TRC ideal-gas fits within 1 % at
   400-900 K (checked 2026-12-15; ``chemicals`` is not a dependency).
-* binary diffusivity of the vapour in the carrier, Fuller, Schettler & Giddings (1966)
-  (Poling et al., eq. 11-4.4): ``D = 1.43e-7 T^1.75 / (p/1e5 sqrt(M_vc) (V_v^(1/3) +
-  V_c^(1/3))^2)`` m2 s-1 with ``M_vc = 2 / (1/M_v + 1/M_c)`` in g mol-1 and the atomic
-  diffusion volumes ``V`` (C 15.9, H 2.31, H2O 13.1, air 19.7); about 5 % accuracy.
-* carrier viscosity and conductivity, Sutherland's law ``mu = mu_ref (T/T_ref)^1.5
-  (T_ref + S)/(T + S)`` (air: 1.716e-5 Pa s, 273.15 K, S = 110.4 K) and the same form for
-  ``k`` (air: 0.0241 W m-1 K-1, 273.15 K, S = 194 K); White, *Viscous Fluid Flow*, 3rd ed.,
-  Tables 1-2 and 1-3 (2 % over 160-1000 K for mu, 170-850 K for k).
-* film mixture (``film_properties``), at the vapour mole fraction
-  ``x_v = (Y/W_v) / ((1 - Y)/W_c + Y/W_v)``: viscosity by Wilke's rule (Poling et al.,
-  eqs. 9-5.13/14) ``mu = sum_i x_i mu_i / sum_j x_j Phi_ij``,
-  ``Phi_ij = (1 + (mu_i/mu_j)^(1/2) (W_j/W_i)^(1/4))^2 / (8 (1 + W_i/W_j))^(1/2)``;
-  conductivity by the Wassiljewa equation with the Mason-Saxena coefficients
-  ``A_ij = Phi_ij`` (Poling et al., eqs. 10-6.1 and 10-6.4 with epsilon = 1):
-  ``k = sum_i x_i k_i / sum_j x_j A_ij``; heat capacity mass-weighted
-  ``cp = (1 - Y) cp_c + Y cp_v(T)``; ``rho D`` as below. The Prandtl, Schmidt and Lewis
-  numbers of the droplet models follow from these (no fixed Prandtl number).
 
 The kernels are written for the vectorised droplet loop (``spray.droplet.droplet_pass``):
 ``exp``, ``log`` and powers come from ``spraysolver.vecmath``, and a division by a
@@ -78,10 +62,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from spraysolver import vecmath
-from spraysolver.gas.models import AIR_CP, AIR_MOLAR_MASS
-from spraysolver.gas.thermo import R_UNIVERSAL
 from spraysolver.jit import kernel
-from spraysolver.spray.fuel_library import LIBRARY
+from spraysolver.materials.air import R_UNIVERSAL
+from spraysolver.materials.fuel_library import LIBRARY
 
 P_ATM = 101325.0
 """Standard atmosphere (Pa): the pressure of the normal boiling point."""
@@ -100,12 +83,6 @@ N_FUEL_PARAMS = 37
 
 PSAT_ANTOINE, PSAT_CLAUSIUS = 0, 1
 """Codes in ``params[PSAT_MODEL]``."""
-
-# slots of Carrier.params
-C_W, C_CP, C_MU_REF, C_T_MU, C_SUTH, C_DIFF_VOLUME = 0, 1, 2, 3, 4, 5
-C_K_REF, C_T_K, C_SUTH_K = 6, 7, 8  # Sutherland's law of the conductivity
-C_CBRT_DIFF_VOLUME = 9  # derived: V_c^(1/3)
-N_CARRIER_PARAMS = 10
 
 
 def _numbers(value, name: str, length: int | None = None) -> tuple[float, ...]:
@@ -310,50 +287,6 @@ class Fuel:
         return raw
 
 
-@dataclass(frozen=True)
-class Carrier:
-    """Carrier gas of the film: molar mass (kg mol-1), cp (J kg-1 K-1), Sutherland constants
-    of the viscosity (Pa s, K, K) and of the conductivity (W m-1 K-1, K, K), and Fuller
-    diffusion volume (defaults: dry air, White Tables 1-2 and 1-3)."""
-
-    molar_mass: float = AIR_MOLAR_MASS
-    cp: float = AIR_CP
-    mu_ref: float = 1.716e-5
-    T_mu_ref: float = 273.15
-    sutherland: float = 110.4
-    diffusion_volume: float = 19.7
-    k_ref: float = 0.0241
-    T_k_ref: float = 273.15
-    sutherland_k: float = 194.0
-
-    @property
-    def params(self) -> np.ndarray:
-        """The float64 array the kernels take (slots ``C_W``, ``C_CP``, ...)."""
-        return np.array(
-            [
-                self.molar_mass,
-                self.cp,
-                self.mu_ref,
-                self.T_mu_ref,
-                self.sutherland,
-                self.diffusion_volume,
-                self.k_ref,
-                self.T_k_ref,
-                self.sutherland_k,
-                self.diffusion_volume ** (1.0 / 3.0),
-            ]
-        )
-
-    @classmethod
-    def from_gas_constant(cls, R_c: float, cv_c: float, **kwargs) -> Carrier:
-        """From the gas model's ``R_c``, ``cv_c`` (J kg-1 K-1, see ``Mixture``)."""
-        return cls(molar_mass=R_UNIVERSAL / R_c, cp=cv_c + R_c, **kwargs)
-
-
-AIR = Carrier()
-"""Dry air (``gas.models.AIR_MOLAR_MASS``, ``AIR_CP``; Pr = mu cp / k = 0.71 at 300 K)."""
-
-
 # ---------------------------------------------------------------- property kernels
 
 _LN10 = math.log(10.0)
@@ -430,47 +363,6 @@ def liquid_enthalpy(T: float, fuel: np.ndarray) -> float:
 
 
 @kernel
-def binary_diffusivity(T: float, p: float, fuel: np.ndarray, carrier: np.ndarray) -> float:
-    """D_vc(T, p) (m2 s-1), Fuller, Schettler & Giddings (1966), T in K, p in Pa."""
-    M_vc = 2.0e3 / (1.0 / fuel[W_V] + 1.0 / carrier[C_W])  # g mol-1 from kg mol-1
-    s = fuel[CBRT_DIFF_VOLUME] + carrier[C_CBRT_DIFF_VOLUME]  # V_v^(1/3) + V_c^(1/3)
-    T_175 = T * math.sqrt(T * math.sqrt(T))  # T^1.75 without a pow call
-    return 1.43e-2 * T_175 / (p * math.sqrt(M_vc) * s * s)
-
-
-@kernel
-def film_density_diffusivity(T: float, Y: float, fuel: np.ndarray, carrier: np.ndarray) -> float:
-    """``rho D`` (kg m-1 s-1) of the vapour-carrier film at ``T`` (K) and vapour mass fraction
-    ``Y``: the ideal-gas density ``p / (R T ((1 - Y)/W_c + Y/W_v))`` times the Fuller
-    diffusivity ``binary_diffusivity(T, p)``. The pressure cancels:
-    ``rho D = 1.43e-2 T^0.75 / (R sqrt(M_vc) s^2 ((1 - Y)/W_c + Y/W_v))`` (``s`` the sum of
-    the cube roots of the diffusion volumes), one division per evaluation."""
-    M_vc = 2.0e3 / (1.0 / fuel[W_V] + 1.0 / carrier[C_W])  # g mol-1 from kg mol-1
-    s = fuel[CBRT_DIFF_VOLUME] + carrier[C_CBRT_DIFF_VOLUME]
-    coefficient = 1.43e-2 / (R_UNIVERSAL * math.sqrt(M_vc) * s * s)
-    inv_W = (1.0 - Y) * (1.0 / carrier[C_W]) + Y * (1.0 / fuel[W_V])
-    return coefficient * math.sqrt(T * math.sqrt(T)) / inv_W
-
-
-@kernel
-def carrier_viscosity(T: float, carrier: np.ndarray) -> float:
-    """mu(T) (Pa s), Sutherland's law."""
-    T0 = carrier[C_T_MU]
-    S = carrier[C_SUTH]
-    coefficient = carrier[C_MU_REF] * (T0 + S) / (T0 * math.sqrt(T0))  # mu_ref (T0+S)/T0^1.5
-    return coefficient * T * math.sqrt(T) / (T + S)
-
-
-@kernel
-def carrier_conductivity(T: float, carrier: np.ndarray) -> float:
-    """k(T) (W m-1 K-1), Sutherland's law for the conductivity."""
-    T0 = carrier[C_T_K]
-    S = carrier[C_SUTH_K]
-    coefficient = carrier[C_K_REF] * (T0 + S) / (T0 * math.sqrt(T0))
-    return coefficient * T * math.sqrt(T) / (T + S)
-
-
-@kernel
 def vapour_transport(T: float, fuel: np.ndarray) -> tuple[float, float]:
     """``(mu_v, k_v)``: vapour viscosity (Pa s) and conductivity (W m-1 K-1), DIPPR-102
     ``C1 T^C2 / (1 + C3/T + C4/T^2)`` (one ``log`` shared by both powers)."""
@@ -500,36 +392,7 @@ def vapour_heat_capacity(T: float, fuel: np.ndarray) -> float:
     return fuel[c] + fuel[c + 1] * sa * sa + fuel[c + 3] * sb * sb
 
 
-@kernel
-def film_properties(T: float, Y: float, fuel: np.ndarray, carrier: np.ndarray):
-    """``(mu, k, cp, cp_v, rho D)`` of the vapour-carrier film at ``T`` (K) and vapour mass
-    fraction ``Y``: Wilke viscosity (Pa s), Wassiljewa/Mason-Saxena conductivity
-    (W m-1 K-1), mass-weighted heat capacity and the vapour's ``cp_v(T)`` (J kg-1 K-1), and
-    ``film_density_diffusivity`` (kg m-1 s-1); see the module docstring."""
-    mu_v, k_v = vapour_transport(T, fuel)
-    mu_c = carrier_viscosity(T, carrier)
-    k_c = carrier_conductivity(T, carrier)
-    W_v = fuel[W_V]
-    W_c = carrier[C_W]
-    n_v = Y * (1.0 / W_v)  # moles per kg of mixture
-    n_c = (1.0 - Y) * (1.0 / W_c)
-    inv_n = 1.0 / (n_v + n_c)
-    x_v = n_v * inv_n
-    x_c = n_c * inv_n
-    # Wilke: Phi_vc, and Phi_cv = Phi_vc (mu_c / mu_v) (W_v / W_c)
-    r = math.sqrt(mu_v / mu_c) * math.sqrt(math.sqrt(W_c / W_v))
-    phi_vc = (1.0 + r) * (1.0 + r) / math.sqrt(8.0 * (1.0 + W_v / W_c))
-    phi_cv = phi_vc * (mu_c / mu_v) * (W_v / W_c)
-    w_v = x_v / (x_v + x_c * phi_vc)
-    w_c = x_c / (x_c + x_v * phi_cv)
-    cp_v = vapour_heat_capacity(T, fuel)
-    cp = (1.0 - Y) * carrier[C_CP] + Y * cp_v
-    rho_D = film_density_diffusivity(T, Y, fuel, carrier)
-    return w_v * mu_v + w_c * mu_c, w_v * k_v + w_c * k_c, cp, cp_v, rho_D
-
-
 # ---------------------------------------------------------------- the library
 
 FUELS: dict[str, Fuel] = {name: Fuel(**data) for name, data in LIBRARY.items()}
-"""The fuel library by case-file name (data in ``spray.fuel_library``)."""
-
+"""The fuel library by case-file name (data in ``materials.fuel_library``)."""

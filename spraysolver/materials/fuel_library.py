@@ -1,7 +1,7 @@
 """The fuel library's data: plain numbers, readable without numba (``spray.models.FUEL``
-lists the names; ``spray.fuels.FUELS`` builds the validated ``Fuel`` objects from them).
+lists the names; ``materials.fuels.FUELS`` builds the validated ``Fuel`` objects from them).
 
-Correlations and units are those of ``spraysolver.spray.fuels``.
+Correlations and units are those of ``spraysolver.materials.fuels``.
 """
 
 from __future__ import annotations
@@ -91,4 +91,4 @@ LIBRARY: dict[str, dict[str, Any]] = {
         ),
     },
 }
-"""The fuel library: case-file name -> the keyword arguments of ``spray.fuels.Fuel``."""
+"""The fuel library: case-file name -> the keyword arguments of ``materials.fuels.Fuel``."""
