@@ -9,7 +9,7 @@ constructors would make, so a refused value is a case-file error before anything
 Parcel numbers (docs/theory.md section 1): every cloud and every injector gets
 ``N(nx) = n_ref (nx / nx_ref)^(d + b)`` parcels (``spray.scaling.ScalingRule``). Random
 streams: cloud ``k`` draws from ``cloud_stream(seed, k)`` and injector ``k`` from
-``injector_stream(seed, k)`` (``spray.injection``), so adding an injector does not change
+``injector_stream(seed, k)`` (``spray.sampling``), so adding an injector does not change
 the parcels of the others.
 """
 
@@ -28,19 +28,12 @@ from spraysolver.grid import Grid
 from spraysolver.materials.air import Carrier
 from spraysolver.materials.fuels import FUELS, Fuel, liquid_density
 from spraysolver.spray.droplet import resolve_models
-from spraysolver.spray.injection import (
-    UNIFORM,
-    FourierProfile,
-    InitialCloud,
-    Profile,
-    SizeDistribution,
-    TabulatedProfile,
-    cloud_stream,
-    injector_stream,
-    size_distribution,
-)
+from spraysolver.spray.injectors import InitialCloud
 from spraysolver.spray.models import INJECTOR
 from spraysolver.spray.parcels import boundary_codes, sides_from_gas
+from spraysolver.spray.profiles import Profile, profile
+from spraysolver.spray.sampling import cloud_stream, injector_stream
+from spraysolver.spray.sizes import SizeDistribution, size_distribution
 from spraysolver.spray.spray import Spray
 
 
@@ -147,13 +140,10 @@ def build_size(size: schema.MonodisperseSize) -> SizeDistribution:
     return size_distribution(size.type, **params)
 
 
-def build_profile(profile: schema.UniformLoading) -> Profile:
-    """The loading profile of a ``profile_x``/``profile_y`` table."""
-    if profile.type == "fourier":
-        return FourierProfile(1.0, tuple(profile.cos), tuple(profile.sin))
-    if profile.type == "tabulated":
-        return TabulatedProfile(profile.values)
-    return UNIFORM
+def build_profile(table: schema.Loading) -> Profile:
+    """The loading profile of a ``profile_x``/``profile_y`` table: the registered profile
+    (``spray.models.PROFILE``) of its ``type``, built from the table's other keys."""
+    return profile(table.type, **table.model_dump(exclude={"type"}))
 
 
 def build_spray(

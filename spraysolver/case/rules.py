@@ -419,7 +419,7 @@ def _check_params(case: Case, table: str) -> None:
 
 
 def _check_size(size: object, key: str) -> None:
-    """A truncated distribution needs ``d_min < d_max`` (``injection.SizeDistribution``; the
+    """A truncated distribution needs ``d_min < d_max`` (``spray.sizes.SizeDistribution``; the
     schema already holds every diameter finite and > 0)."""
     d_min, d_max = getattr(size, "d_min", 0.0), getattr(size, "d_max", 1.0)
     if not d_min < d_max:
@@ -428,12 +428,12 @@ def _check_size(size: object, key: str) -> None:
 
 FOURIER_NODES = 4097
 """Points of [0, 1] at which a Fourier loading profile must be >= 0 (as
-``injection.FourierProfile`` checks it)."""
+``spray.profiles.FourierProfile`` checks it)."""
 
 
 def _check_profile(profile: object, key: str) -> None:
     """A Fourier profile ``1 + sum_k cos[k] cos(2 pi k xi) + sin[k] sin(2 pi k xi)`` stays >= 0
-    at ``FOURIER_NODES`` points (evaluated as ``injection.FourierProfile.pdf`` does, so the
+    at ``FOURIER_NODES`` points (evaluated as ``spray.profiles.FourierProfile.pdf`` does, so the
     two agree to the bit); a tabulated one is not all zero."""
     kind = profile.type
     if kind == "fourier":

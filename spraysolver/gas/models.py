@@ -1,5 +1,5 @@
 """The gas-model registries: numerical fluxes, reconstructions, Runge-Kutta integrators,
-transport models and the boundary side kinds; and the one definition of air.
+transport models and the boundary side kinds (the air is ``materials.air``).
 
 Codes are the constants the finite-volume kernels branch on (``gas.riemann``,
 ``gas.reconstruction``, ``gas.transport``, ``gas.finite_volume``); see

@@ -89,19 +89,19 @@ INJECTOR = Registry(
             "point",
             INJECTOR_POINT,
             "a nozzle: every parcel leaves along direction",
-            impl="spraysolver.spray.injection:PointInjector",
+            impl="spraysolver.spray.injectors:PointInjector",
         ),
         Model(
             "cone",
             INJECTOR_CONE,
             "a nozzle with directions spread uniformly within half_angle",
-            impl="spraysolver.spray.injection:ConeInjector",
+            impl="spraysolver.spray.injectors:ConeInjector",
         ),
         Model(
             "volume",
             INJECTOR_VOLUME,
             "a distributed source over a region, with loading profiles",
-            impl="spraysolver.spray.injection:VolumeInjector",
+            impl="spraysolver.spray.injectors:VolumeInjector",
         ),
     ),
 )
@@ -117,7 +117,7 @@ SIZE = Registry(
             SIZE_MONODISPERSE,
             "every droplet has diameter d",
             params=(Param("d", "m", None, "droplet diameter", gt=0.0),),
-            impl="spraysolver.spray.injection:Monodisperse",
+            impl="spraysolver.spray.sizes:Monodisperse",
         ),
         Model(
             "rosin-rammler",
@@ -129,7 +129,7 @@ SIZE = Registry(
                 _D_MIN,
                 _D_MAX,
             ),
-            impl="spraysolver.spray.injection:RosinRammler",
+            impl="spraysolver.spray.sizes:RosinRammler",
         ),
         Model(
             "log-normal",
@@ -141,7 +141,7 @@ SIZE = Registry(
                 _D_MIN,
                 _D_MAX,
             ),
-            impl="spraysolver.spray.injection:LogNormal",
+            impl="spraysolver.spray.sizes:LogNormal",
         ),
     ),
 )
@@ -155,19 +155,19 @@ PROFILE = Registry(
             "uniform",
             PROFILE_UNIFORM,
             "the same loading everywhere",
-            impl="spraysolver.spray.injection:UniformProfile",
+            impl="spraysolver.spray.profiles:UniformProfile",
         ),
         Model(
             "fourier",
             PROFILE_FOURIER,
             "loading 1 + sum a_k cos(2 pi k xi) + b_k sin(2 pi k xi)",
-            impl="spraysolver.spray.injection:FourierProfile",
+            impl="spraysolver.spray.profiles:FourierProfile",
         ),
         Model(
             "tabulated",
             PROFILE_TABULATED,
             "piecewise-linear loading through equally spaced values",
-            impl="spraysolver.spray.injection:TabulatedProfile",
+            impl="spraysolver.spray.profiles:TabulatedProfile",
         ),
     ),
 )
@@ -193,7 +193,7 @@ SAMPLING = Registry(
         Model("lattice", SAMPLING_LATTICE, "centred points and the R_k Kronecker sequence"),
     ),
 )
-"""Unit-cube samplers (``spray.injection.UnitSampler``)."""
+"""Unit-cube samplers (``spray.sampling.UnitSampler``)."""
 
 FUEL = Registry(
     "fuel",

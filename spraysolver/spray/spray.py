@@ -18,7 +18,7 @@ from spraysolver.grid import Grid
 from spraysolver.jit import kernel
 from spraysolver.materials.air import Carrier
 from spraysolver.materials.fuels import Fuel, liquid_density, liquid_enthalpy
-from spraysolver.spray.injection import Injector
+from spraysolver.spray.injectors import Injector
 from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import (
     FLOAT_FIELDS,

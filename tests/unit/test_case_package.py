@@ -121,7 +121,7 @@ amplitudes = st.lists(st.floats(-1.5, 1.5, allow_nan=False), max_size=3)
 @settings(max_examples=200, deadline=None)
 @given(cos=amplitudes, sin=amplitudes)
 def test_the_fourier_rule_agrees_with_the_profile_it_guards(cos, sin):
-    from spraysolver.spray.injection import FourierProfile
+    from spraysolver.spray.profiles import FourierProfile
 
     try:
         FourierProfile(1.0, tuple(cos), tuple(sin))

@@ -266,7 +266,7 @@ def test_ballistic_injector_penetration_and_injected_mass():
         sim.advance_to(t)
         s = sim.series()
         parcel_mass = rate * 2e-3 / 4000
-        # released mass never lags rate * t by more than half a parcel (injection.py)
+        # released mass never lags rate * t by more than half a parcel (spray.injectors.Injector)
         assert abs(s["injected_mass"] - rate * t) <= 0.5 * parcel_mass * (1 + 1e-9)
         assert s["liquid_mass"] == pytest.approx(s["injected_mass"], rel=1e-12)
         # a parcel enters at the start of the step it is due in: <= one step of flight

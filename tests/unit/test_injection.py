@@ -12,29 +12,27 @@ from hypothesis import strategies as st
 from scipy import stats
 from scipy.integrate import quad
 
-from spraysolver.spray.injection import (
+from spraysolver.spray.injectors import ConeInjector, InitialCloud, PointInjector, VolumeInjector
+from spraysolver.spray.models import SAMPLING
+from spraysolver.spray.profiles import FourierProfile, TabulatedProfile
+from spraysolver.spray.sampling import (
     SPAWN_INJECTOR,
-    ConeInjector,
-    FourierProfile,
-    InitialCloud,
-    LogNormal,
-    Monodisperse,
-    PointInjector,
-    RosinRammler,
-    TabulatedProfile,
     UnitSampler,
-    VolumeInjector,
     cloud_stream,
     injector_stream,
+    spray_stream,
+    stratum_rows,
+)
+from spraysolver.spray.sizes import (
+    LogNormal,
+    Monodisperse,
+    RosinRammler,
     mass_mean,
     mass_median,
     number_mean,
     sauter_mean,
     size_distribution,
-    spray_stream,
-    stratum_rows,
 )
-from spraysolver.spray.models import SAMPLING
 
 RHO_L = 684.0
 DISTRIBUTIONS = {
@@ -527,3 +525,28 @@ def test_volume_injector_rate_integrates_to_the_flow_rate_and_1d():
     assert len(batch) == 3000 and np.all(batch.y == 0.0) and np.all(batch.v == 0.0)
     assert np.all(batch.u == 10.0)  # in 1D only the sign of direction[0] counts
     assert line.position is None  # no nozzle: no penetration diagnostic
+
+
+def test_every_registered_profile_is_built_from_its_case_table():
+    """``case.build.build_profile`` goes through the registry: each ``spray.models.PROFILE``
+    entry is built from a table of its type, and the result has that table's density."""
+    from spraysolver.case import schema
+    from spraysolver.case.build import build_profile
+    from spraysolver.spray.models import PROFILE
+
+    tables = {
+        "uniform": schema.UniformLoading(type="uniform"),
+        "fourier": schema.FourierLoading(type="fourier", cos=[0.5], sin=[0.25]),
+        "tabulated": schema.TabulatedLoading(type="tabulated", values=[1.0, 3.0]),
+    }
+    assert set(tables) == set(PROFILE.names)
+    xi = np.array([0.0, 0.25, 1.0])
+    expected = {
+        "uniform": np.ones(3),
+        "fourier": 1.0 + 0.5 * np.cos(2 * np.pi * xi) + 0.25 * np.sin(2 * np.pi * xi),
+        "tabulated": (1.0 + 2.0 * xi) / 2.0,
+    }
+    for name, table in tables.items():
+        built = build_profile(table)
+        assert isinstance(built, PROFILE[name].load())
+        np.testing.assert_allclose(built.pdf(xi), expected[name], rtol=1e-14)

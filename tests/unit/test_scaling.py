@@ -10,8 +10,10 @@ import pytest
 
 from spraysolver.case.errors import ConfigError
 from spraysolver.case.load import validate_case
-from spraysolver.spray.injection import ConeInjector, InitialCloud, RosinRammler, spray_stream
+from spraysolver.spray.injectors import ConeInjector, InitialCloud
+from spraysolver.spray.sampling import spray_stream
 from spraysolver.spray.scaling import RULES, ScalingRule, round_parcels
+from spraysolver.spray.sizes import RosinRammler
 
 LEVELS = (8, 16, 48, 64, 100, 128, 256)
 SIZE = RosinRammler(x_char=40e-6, q=2.5, d_min=4e-6, d_max=160e-6)

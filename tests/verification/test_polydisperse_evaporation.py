@@ -45,9 +45,11 @@ from spraysolver.materials import fuels as fl
 from spraysolver.materials.air import AIR, R_UNIVERSAL
 from spraysolver.materials.fuels import FUELS
 from spraysolver.spray.droplet import advance_droplets, resolve_models
-from spraysolver.spray.injection import InitialCloud, RosinRammler, cloud_stream
+from spraysolver.spray.injectors import InitialCloud
 from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import Parcels
+from spraysolver.spray.sampling import cloud_stream
+from spraysolver.spray.sizes import RosinRammler
 
 # ---------------------------------------------------------------------- the case
 X_CHAR, Q_RR = 50e-6, 3.0  # Rosin-Rammler X (m) and spread q of the mass distribution
