@@ -9,9 +9,6 @@ checkpoint (``run --resume`` continues it).
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import shutil
 import signal
 import sys
 from pathlib import Path
@@ -52,20 +49,27 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("case_dir", type=Path, metavar="CASE_DIR")
     run.add_argument("--out", type=Path, help="output directory (default CASE_DIR/output)")
     run.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override a case key by its dotted path, value parsed as TOML (repeatable)",
-    )  # fmt: skip
+    )
     run.add_argument("--overwrite", action="store_true", help="replace an existing output")
     run.add_argument(
-        "--resume", action="store_true",
+        "--resume",
+        action="store_true",
         help="continue the run in the output directory from its last checkpoint",
-    )  # fmt: skip
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     run.add_argument(
-        "--threads", type=_positive_int, metavar="N",
+        "--threads",
+        type=_positive_int,
+        metavar="N",
         help="threads of the run's kernels (default: the cores this process may use; "
         "results are identical for every N)",
-    )  # fmt: skip
+    )
 
     validate = verbs.add_parser("validate", help="check a case directory without running it")
     validate.add_argument("case_dir", type=Path, metavar="CASE_DIR")
@@ -76,15 +80,18 @@ def build_parser() -> argparse.ArgumentParser:
     _campaign_parsers(verbs)
 
     bench = verbs.add_parser(
-        "bench", help="measure throughput of the numerical kernels",
-        description="Measure throughput; each workload prints one line (see "
-        "docs/performance.md).", epilog=BENCH_WORKLOADS_HELP,
+        "bench",
+        help="measure throughput of the numerical kernels",
+        description="Measure throughput; each workload prints one line (see docs/performance.md).",
+        epilog=BENCH_WORKLOADS_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
-    )  # fmt: skip
+    )
     bench.add_argument(
-        "workloads", nargs="*", metavar="WORKLOAD",
+        "workloads",
+        nargs="*",
+        metavar="WORKLOAD",
         help="one of the workloads below (default: all of them)",
-    )  # fmt: skip
+    )
     bench.add_argument("--json", action="store_true", help="one JSON object per line")
     return parser
 
@@ -119,15 +126,19 @@ def _campaign_parsers(verbs: argparse._SubParsersAction) -> None:
         "--out", type=Path, help="output directory DIR (default: next to the file, output/)"
     )
     run.add_argument(
-        "--workers", type=_positive_int, metavar="N",
+        "--workers",
+        type=_positive_int,
+        metavar="N",
         help="runs at a time (default: the cores this process may use, over --threads if "
         "that is a number)",
-    )  # fmt: skip
+    )
     run.add_argument(
-        "--threads", type=_threads, metavar="N",
+        "--threads",
+        type=_threads,
+        metavar="N",
         help='threads of each run, or "auto" (more for the runs that dominate the work); '
         "default: the campaign file's threads",
-    )  # fmt: skip
+    )
     where = run.add_mutually_exclusive_group()
     where.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on this dask.distributed cluster"
@@ -138,20 +149,28 @@ def _campaign_parsers(verbs: argparse._SubParsersAction) -> None:
     report = sub.add_parser("report", help="error table, observed orders and plots of DIR")
     report.add_argument("dir", type=Path, metavar="DIR")
     report.add_argument(
-        "--deterministic-order", type=float, default=2.0, metavar="Q",
+        "--deterministic-order",
+        type=float,
+        default=2.0,
+        metavar="Q",
         help="order q of the deterministic error in the fit E^2 = A dx^2q + B dx^(1+b)",
-    )  # fmt: skip
+    )
     report.add_argument(
-        "--bootstrap", type=_positive_int, default=2000, metavar="B",
+        "--bootstrap",
+        type=_positive_int,
+        default=2000,
+        metavar="B",
         help="bootstrap resamples of the seeds for the order's confidence interval",
-    )  # fmt: skip
+    )
     plan = sub.add_parser("plan", help="parcels and cost per level for a target order")
     plan.add_argument("dir", type=Path, metavar="DIR", help="a campaign output directory")
     plan.add_argument("--order", type=float, required=True, metavar="P", help="target order p")
     plan.add_argument(
-        "--target-error", type=float, metavar="E",
+        "--target-error",
+        type=float,
+        metavar="E",
         help="statistical error wanted at --at-nx (default: the one measured there)",
-    )  # fmt: skip
+    )
     plan.add_argument("--at-nx", type=_positive_int, metavar="NX", help="default: finest level")
     plan.add_argument(
         "--levels", type=_positive_int, nargs="+", metavar="NX", help="default: the campaign's"
@@ -176,6 +195,7 @@ def _campaign(args: argparse.Namespace) -> int:
 def _campaign_run(args: argparse.Namespace) -> int:
     import time
 
+    from spraysolver import outdir
     from spraysolver.campaign.jobs import CAMPAIGN_NC
     from spraysolver.campaign.runner import (
         CampaignInterrupted,
@@ -191,26 +211,39 @@ def _campaign_run(args: argparse.Namespace) -> int:
     path = args.campaign_file
     path = path / "campaign.toml" if path.is_dir() else path
     out = args.out if args.out is not None else path.parent / "output"
-    check_out_path(out, "--out")
+    outdir.check_out_path(out, "--out")
     if out.exists() and not out.is_dir():
         raise BadInput(out, "", "exists and is not a directory")
     threads = args.threads if args.threads is not None else campaign.threads
     if threads != "auto" and threads > thread_limit():
         where = ("--threads", "") if args.threads is not None else (path, "threads")
-        raise BadInput(*where, f"must be at most {thread_limit()}, the threads numba may "
-                          f"start here (NUMBA_NUM_THREADS) (got {threads})")  # fmt: skip
+        raise BadInput(
+            *where,
+            f"must be at most {thread_limit()}, the threads numba may "
+            f"start here (NUMBA_NUM_THREADS) (got {threads})",
+        )
     threads = None if threads == "auto" else threads
     workers = args.workers or default_workers(threads)
     t0 = time.perf_counter()
     progress = Progress()
     try:
         results = run_campaign(
-            campaign, case_dir, out, path.read_text(encoding="utf-8"), workers,
-            args.scheduler, args.local_cluster, progress, threads or "auto",
-        )  # fmt: skip
+            campaign,
+            case_dir,
+            out,
+            path.read_text(encoding="utf-8"),
+            workers,
+            args.scheduler,
+            args.local_cluster,
+            progress,
+            threads or "auto",
+        )
     except CampaignInterrupted as stop:
-        print(f"spraysolver: campaign interrupted: {stop}; completed runs are kept, run "
-              "the same command again to continue", file=sys.stderr)  # fmt: skip
+        print(
+            f"spraysolver: campaign interrupted: {stop}; completed runs are kept, run "
+            "the same command again to continue",
+            file=sys.stderr,
+        )
         return 128 + stop.signal
     finally:
         progress.close()
@@ -225,15 +258,20 @@ def _campaign_run(args: argparse.Namespace) -> int:
         f"{out / CAMPAIGN_NC}"
     )
     if counts["failed"]:
-        print(f"spraysolver: {counts['failed']} run(s) failed; see campaign.nc failed_runs "
-              "and each run.json", file=sys.stderr)  # fmt: skip
+        print(
+            f"spraysolver: {counts['failed']} run(s) failed; see campaign.nc failed_runs "
+            "and each run.json",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
     return EXIT_OK
 
 
 def _run(args: argparse.Namespace) -> int:
+    from spraysolver import outdir
     from spraysolver.case.errors import BadInput
     from spraysolver.case.load import load_case
+    from spraysolver.case.rules import output_bytes, outputs_of
     from spraysolver.dirlock import DirectoryLock
     from spraysolver.output import OUTPUT_FILES
     from spraysolver.threads import set_threads
@@ -244,19 +282,21 @@ def _run(args: argparse.Namespace) -> int:
     except ValueError as err:
         raise BadInput("--threads", "", str(err)) from None
     out_dir = args.out if args.out is not None else args.case_dir / "output"
-    check_out_path(out_dir, "--out")
+    outdir.check_out_path(out_dir, "--out")
     if args.resume and args.overwrite:
         raise BadInput("--resume", "", "continues a run; it cannot be used with --overwrite")
     created = not out_dir.exists()
-    _check_writable(out_dir)
+    outdir.check_writable(out_dir)
     try:
-        _check_disk(case, out_dir)
+        advice = "use a larger interval, a coarser mesh or another --out"
+        what = f"{outputs_of(case)} outputs"
+        outdir.check_disk(out_dir, [output_bytes(case)], 1, what, "output.interval", advice)
     except BadInput:
         if created and not any(out_dir.iterdir()):
             out_dir.rmdir()  # refused: nothing written
         raise
     with DirectoryLock(out_dir):
-        _recover_replaced_run(out_dir, args.overwrite)
+        outdir.recover_replaced_run(out_dir, args.overwrite)
         if args.resume:
             return _resume(args, case, out_dir)
         existing = [name for name in OUTPUT_FILES if (out_dir / name).exists()]
@@ -270,165 +310,32 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _fresh_run(args: argparse.Namespace, case, out_dir: Path, existing: list[str]) -> int:
+    from spraysolver import outdir
     from spraysolver.simulation import Simulation
 
     simulation = Simulation(case)
-    backup = _set_aside(out_dir, existing)
+    backup = outdir.set_aside(out_dir, existing)
     try:
         code = _execute(args, simulation, out_dir, resume=False)
     except BaseException:
-        _restore_if_nothing_written(out_dir, backup)
+        outdir.restore_if_nothing_written(out_dir, backup)
         raise
     if code == EXIT_FAILED:
-        _restore_if_nothing_written(out_dir, backup)
-    if backup is not None and backup.exists():
-        shutil.rmtree(backup)
+        outdir.restore_if_nothing_written(out_dir, backup)
+    if backup is not None:
+        outdir.discard_replaced_run(out_dir)
     return code
 
 
-MAX_PATH = 4096 - 64
-"""Longest output directory path: PATH_MAX (4096 on Linux) less room for the file names."""
-
-
-def check_out_path(path: Path, option: str) -> None:
-    """Refuse an output path that is not UTF-8, or too long for the file system, in one line
-    (its files' names must also fit; every name is encoded as UTF-8 in ``run.json`` and
-    the netCDF attributes)."""
-    from spraysolver.case.errors import BadInput
-
-    text = str(path)
-    try:
-        raw = text.encode("utf-8")
-    except UnicodeEncodeError:
-        raise BadInput(
-            option, "", f"not UTF-8 text (got {ascii(text)}); use a UTF-8 path"
-        ) from None
-    longest = max((len(part.encode()) for part in Path(text).parts), default=0)
-    limit = 255  # NAME_MAX of every Linux file system
-    total = len(os.path.abspath(raw))
-    if longest > limit or total > MAX_PATH:
-        raise BadInput(
-            option, "", f"path too long (a name of {longest} bytes, {total} in all; at most "
-            f"{limit} per name and {MAX_PATH} in all)",
-        )  # fmt: skip
-
-
-def _check_disk(case, out_dir: Path) -> None:
-    """Refuse a run whose outputs (``case.rules.output_bytes``, with the margin of
-    ``output.ensure_space``) would not fit twice in the free space where ``out_dir`` is:
-    each output is written to a copy of the file, renamed over it when complete, so the
-    last output needs the whole file twice."""
-    from spraysolver.case.errors import BadInput
-    from spraysolver.case.rules import output_bytes, outputs_of
-    from spraysolver.output import SPACE_MARGIN
-
-    stat = os.statvfs(out_dir)
-    need, free = 2 * SPACE_MARGIN * output_bytes(case), stat.f_bavail * stat.f_frsize
-    if need > free:
-        raise BadInput(
-            out_dir, "output.interval",
-            f"{outputs_of(case)} outputs need about {need / 2**30:.3g} GiB (8 bytes per value, "
-            f"x{SPACE_MARGIN} for the file format, twice for the copy each output is written "
-            f"to), {free / 2**30:.3g} GiB are free here; use a larger interval, a coarser mesh "
-            "or another --out",
-        )  # fmt: skip
-
-
-REPLACED_RUN = ".replaced-run"
-"""Where ``--overwrite`` keeps the run it replaces until the new run has an output."""
-
-
-def _check_writable(out_dir: Path) -> None:
-    """Refuse (exit 2, nothing written) an output directory that cannot be created or
-    written: create it if needed and write and remove a probe file."""
-    from spraysolver.case.errors import BadInput
-
-    if out_dir.exists() and not out_dir.is_dir():
-        raise BadInput(out_dir, "", "exists and is not a directory")
-    created = not out_dir.exists()
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / ".spraysolver-write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as err:
-        if created and out_dir.is_dir() and not any(out_dir.iterdir()):
-            out_dir.rmdir()
-        reason = err.strerror or str(err)
-        raise BadInput(out_dir, "", f"cannot write the output here ({reason})") from None
-
-
-def _set_aside(out_dir: Path, names: list[str]) -> Path | None:
-    """``--overwrite``: move the previous run's files into a hidden directory (renames are
-    atomic), so that the new run starts clean and the old one can come back if the new one
-    leaves nothing it can continue from."""
-    if not names:
-        return None
-    backup = out_dir / REPLACED_RUN
-    if backup.exists():  # the older run an earlier, continuable --overwrite replaced
-        shutil.rmtree(backup)
-        print(f"spraysolver: removed {backup} (the run replaced by an earlier --overwrite)",
-              file=sys.stderr)  # fmt: skip
-    backup.mkdir()
-    for name in names:
-        os.replace(out_dir / name, backup / name)
-    return backup
-
-
-def _recover_replaced_run(out_dir: Path, overwrite: bool) -> None:
-    """An ``--overwrite`` that was killed (SIGKILL, power cut) before its first checkpoint
-    left the previous run in ``.replaced-run`` and nothing to continue: put the previous run
-    back, and say so, before anything else happens in the directory."""
-    from spraysolver.checkpoint import CHECKPOINT_FILE
-    from spraysolver.output import FIELDS_FILE, RUN_FILE, output_records
-
-    backup = out_dir / REPLACED_RUN
-    if not backup.is_dir():
-        return
-    try:
-        status = json.loads((out_dir / RUN_FILE).read_text(encoding="utf-8")).get("status")
-    except (OSError, ValueError, AttributeError):
-        status = None
-    continuable = (out_dir / CHECKPOINT_FILE).is_file() or status in ("completed", "failed")
-    if continuable and output_records(out_dir / FIELDS_FILE) > 0:
-        if not overwrite:
-            print(f"spraysolver: note: {backup} holds the run an --overwrite replaced; it is "
-                  "removed when this run completes", file=sys.stderr)  # fmt: skip
-        return
-    _put_back(out_dir, backup)
-    print(f"spraysolver: note: put back the previous run from {backup}: the --overwrite that "
-          "replaced it was stopped before its first checkpoint", file=sys.stderr)  # fmt: skip
-
-
-def _restore_if_nothing_written(out_dir: Path, backup: Path | None) -> None:
-    """Put the previous run back when the new one failed before its first complete
-    output (its partial files are removed)."""
-    from spraysolver.output import FIELDS_FILE, output_records
-
-    if backup is None or not backup.exists() or output_records(out_dir / FIELDS_FILE) > 0:
-        return
-    _put_back(out_dir, backup)
-
-
-def _put_back(out_dir: Path, backup: Path) -> None:
-    """Replace the output files of ``out_dir`` by the run set aside in ``backup``."""
-    from spraysolver.output import OUTPUT_FILES
-
-    for name in OUTPUT_FILES:
-        (out_dir / name).unlink(missing_ok=True)
-    for path in backup.iterdir():
-        os.replace(path, out_dir / path.name)
-    backup.rmdir()
-
-
 def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
+    from spraysolver import outdir
     from spraysolver.case.errors import BadInput
     from spraysolver.checkpoint import CHECKPOINT_FILE
     from spraysolver.simulation import Simulation
 
     if not (out_dir / CHECKPOINT_FILE).is_file():
         raise BadInput(out_dir, "", f"has no {CHECKPOINT_FILE} to resume from")
-    if _completed(out_dir, case):
+    if outdir.completed(out_dir, case):
         _verify_completed(out_dir, case)
         print(
             f"spraysolver: nothing to do: the run in {out_dir} already completed "
@@ -436,9 +343,8 @@ def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
         )
         return EXIT_OK
     code = _execute(args, Simulation(case), out_dir, resume=True)
-    backup = out_dir / REPLACED_RUN
-    if code == EXIT_OK and backup.exists():
-        shutil.rmtree(backup)  # the replacing run is complete now
+    if code == EXIT_OK:
+        outdir.discard_replaced_run(out_dir)  # the replacing run is complete now
     return code
 
 
@@ -457,32 +363,21 @@ def _verify_completed(out_dir: Path, case) -> None:
         raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
 
 
-def _completed(out_dir: Path, case) -> bool:
-    """Whether ``out_dir`` holds a completed run of exactly ``case``: ``run.json`` says
-    ``completed`` and ``fields.nc`` carries the same resolved case."""
-    import json
-
-    import netCDF4
-
-    from spraysolver.output import FIELDS_FILE, RUN_FILE
-
-    try:
-        record = json.loads((out_dir / RUN_FILE).read_text(encoding="utf-8"))
-        with netCDF4.Dataset(out_dir / FIELDS_FILE, "r") as ds:
-            written = ds.getncattr("case_toml")
-    except (OSError, ValueError, AttributeError, RuntimeError):
-        return False
-    return record.get("status") == "completed" and written == case.to_toml()
-
-
 def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) -> int:
+    """Run ``simulation`` in ``out_dir`` and turn how it ended into the exit status."""
     from spraysolver.case.errors import BadInput
     from spraysolver.checkpoint import CheckpointError
-    from spraysolver.simulation import Interrupted, RunFailure
+    from spraysolver.run.driver import run_simulation
+    from spraysolver.run.handler import Interrupted
+    from spraysolver.simulation import RunFailure
 
     try:
-        result = simulation.run(
-            out_dir, progress=not args.quiet, case_dir=args.case_dir, resume=resume
+        result = run_simulation(
+            simulation,
+            out_dir,
+            progress=not args.quiet,
+            case_dir=args.case_dir,
+            resume=resume,
         )
     except CheckpointError as err:
         raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
@@ -536,9 +431,11 @@ def _main(argv: list[str] | None) -> int:
             import spraysolver.case.build  # noqa: F401 - imports numba and llvmlite
     except (ImportError, OSError, MemoryError) as err:
         reason = f"{type(err).__name__}: {err}".split(". ")[0]
-        print(f"spraysolver: error: cannot load the numerical kernels (numba/llvmlite: "
-              f"{reason}); under a memory limit (ulimit -v) it needs about 600 MB",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"spraysolver: error: cannot load the numerical kernels (numba/llvmlite: "
+            f"{reason}); under a memory limit (ulimit -v) it needs about 600 MB",
+            file=sys.stderr,
+        )
         return EXIT_BAD_INPUT
     handlers = {"run": _run, "validate": _validate, "bench": _bench, "campaign": _campaign}
     try:
@@ -547,6 +444,7 @@ def _main(argv: list[str] | None) -> int:
         print(f"spraysolver: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except MemoryError:
-        print("spraysolver: out of memory (see ulimit -v and the machine's memory)",
-              file=sys.stderr)  # fmt: skip
+        print(
+            "spraysolver: out of memory (see ulimit -v and the machine's memory)", file=sys.stderr
+        )
         return EXIT_FAILED

@@ -15,14 +15,13 @@ edited campaign file reruns exactly the runs it changed.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from spraysolver.campaign.schema import Campaign, ParcelRule, run_overrides, seed_list
 from spraysolver.case.errors import toml_value
 from spraysolver.case.load import load_case
-from spraysolver.output import FIELDS_FILE, RUN_FILE
+from spraysolver.outdir import completed
 
 CAMPAIGN_NC = "campaign.nc"
 
@@ -78,18 +77,6 @@ def jobs_of(campaign: Campaign, case_dir: Path, out: Path) -> list[Job]:
 
 
 def is_done(job: Job) -> bool:
-    """True when ``job`` completed before and its output holds the case it asks for."""
-    import netCDF4
-
-    out = Path(job.out_dir)
-    try:
-        record = json.loads((out / RUN_FILE).read_text(encoding="utf-8"))
-        if record.get("status") != "completed":
-            return False
-        with netCDF4.Dataset(out / FIELDS_FILE) as ds:
-            stored = ds.getncattr("case_toml")
-            last = float(ds["time"][-1])
-    except (OSError, ValueError, KeyError, AttributeError, IndexError):
-        return False
-    case = load_case(job.case_dir, list(job.overrides))
-    return stored == case.to_toml() and last == case.time.end
+    """True when ``job`` completed before and its output holds the case it asks for
+    (``outdir.completed``)."""
+    return completed(Path(job.out_dir), load_case(job.case_dir, list(job.overrides)))

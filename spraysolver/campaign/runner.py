@@ -28,6 +28,7 @@ from spraysolver.case.errors import BadInput
 from spraysolver.case.load import load_case
 from spraysolver.case.rules import output_bytes
 from spraysolver.dirlock import DirectoryLock
+from spraysolver.outdir import check_disk as check_disk_space
 from spraysolver.output import OUTPUT_FILES, write_run_json
 
 
@@ -40,7 +41,9 @@ def run_job(job: Job, threads: int | None = None) -> JobResult:
     not raised, and ``run.json`` says ``failed`` with the reason. A run stopped by SIGINT or
     SIGTERM is returned as ``interrupted`` (its checkpoint is written; the campaign stops).
     """
-    from spraysolver.simulation import Interrupted, RunFailure, Simulation
+    from spraysolver.run.driver import run_simulation
+    from spraysolver.run.handler import Interrupted
+    from spraysolver.simulation import RunFailure, Simulation
     from spraysolver.threads import set_threads
 
     out = Path(job.out_dir)
@@ -54,10 +57,11 @@ def run_job(job: Job, threads: int | None = None) -> JobResult:
                 if (out / name).is_file():
                     (out / name).unlink()
             case = load_case(job.case_dir, list(job.overrides))
-            Simulation(case).run(out, case_dir=Path(job.case_dir))
+            run_simulation(Simulation(case), out, case_dir=Path(job.case_dir))
     except Interrupted as stop:
-        return JobResult(job.label, "interrupted", str(stop), wallclock.perf_counter() - t0,
-                         stop.signal)  # fmt: skip
+        return JobResult(
+            job.label, "interrupted", str(stop), wallclock.perf_counter() - t0, stop.signal
+        )
     except RunFailure as failure:  # run.json already says failed, with the reason
         return JobResult(job.label, "failed", str(failure), wallclock.perf_counter() - t0)
     except Exception as err:  # noqa: BLE001 - any error of one run must not stop the others
@@ -83,7 +87,7 @@ class _RaiseOnSignal:
     """Within the block, the first SIGINT or SIGTERM raises ``CampaignInterrupted`` in the
     main thread (later ones are only recorded, so that the clean-up is not cut short); the
     previous handlers are restored on exit. A run in this process installs its own handlers
-    (``simulation._StopOnSignal``) while it steps and returns ``interrupted``."""
+    (``run.driver``) while it steps and returns ``interrupted``."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -290,10 +294,11 @@ def _receive(slot: _Slot, attempts: dict[str, int], schedule: Schedule) -> JobRe
         schedule.requeue(job)
         return None
     return JobResult(
-        job.label, "failed",
+        job.label,
+        "failed",
         f"worker lost: its process died (exit code {slot.process.exitcode}) on each of "
         f"{POOL_ATTEMPTS} attempts",
-    )  # fmt: skip
+    )
 
 
 def _result(future, job: Job) -> JobResult:
@@ -311,17 +316,20 @@ def _dask(schedule: Schedule, scheduler: str | None) -> Iterator[JobResult]:
         cluster = None
     else:
         cluster = LocalCluster(
-            n_workers=schedule.workers, threads_per_worker=1, processes=True,
+            n_workers=schedule.workers,
+            threads_per_worker=1,
+            processes=True,
             dashboard_address=None,
-        )  # fmt: skip
+        )
         client = Client(cluster)
     jobs = schedule.order()
     threads = schedule.threads or 1
     futures = {}
     try:
         for n, job in enumerate(jobs):
-            future = client.submit(run_job, job, threads, key=job.label, pure=False,
-                                   priority=len(jobs) - n)  # fmt: skip
+            future = client.submit(
+                run_job, job, threads, key=job.label, pure=False, priority=len(jobs) - n
+            )
             futures[future] = job
         for future in as_completed(list(futures)):
             result = _result(future, futures[future])
@@ -376,8 +384,9 @@ def run_campaign(
                 pending.append(job)
         check_disk(pending, out, workers)
         dask = scheduler is not None or local_cluster
-        schedule = Schedule(plan_runs(pending, out), workers, usable_cores(),
-                            fixed or (1 if dask else None))  # fmt: skip
+        schedule = Schedule(
+            plan_runs(pending, out), workers, usable_cores(), fixed or (1 if dask else None)
+        )
         for result in execute(schedule, scheduler, local_cluster):
             results.append(result)
             if report is not None:
@@ -405,32 +414,20 @@ def plan_runs(jobs: list[Job], out: Path) -> list[Planned]:
 
 
 def check_disk(jobs: list[Job], out: Path, workers: int = 1) -> None:
-    """Refuse (``BadInput``) to start runs whose outputs (``case.rules.output_bytes`` per
-    run, times the margin of ``output.ensure_space``) would not fit in the free space of
-    ``out``, with room besides for the copy each running run writes its next output to
-    (``output.FieldWriter``), the largest run's once per worker. The size does not depend on
-    the seed, so one case per (rule, level) is read."""
-    from spraysolver.output import SPACE_MARGIN
-
+    """Refuse (``BadInput``) to start runs whose outputs would not fit in the free space of
+    ``out`` (``outdir.check_disk``: each run's outputs, and the copy each of the ``workers``
+    running runs writes its next output to). The size does not depend on the seed, so one
+    case per (rule, level) is read."""
     sizes: dict[tuple[str, str, int], int] = {}
-    need = 0.0
+    run_bytes = []
     for job in jobs:
         key = (job.group, job.rule, job.nx)
         if key not in sizes:
             sizes[key] = output_bytes(load_case(job.case_dir, list(job.overrides)))
-        need += SPACE_MARGIN * sizes[key]
-    if sizes:
-        need += SPACE_MARGIN * max(sizes.values()) * min(max(workers, 1), len(jobs))
-    stat = os.statvfs(out)
-    free = stat.f_bavail * stat.f_frsize
-    if need > free:
-        raise BadInput(
-            out, "",
-            f"the {len(jobs)} runs to do need about {need / 2**30:.3g} GiB of outputs "
-            f"(8 bytes per value, x{SPACE_MARGIN} for the file format, and the copy each "
-            f"running run writes its next output to), {free / 2**30:.3g} GiB are free here; "
-            "use fewer seeds or levels, a larger output.interval or another --out",
-        )  # fmt: skip
+        run_bytes.append(sizes[key])
+    advice = "use fewer seeds or levels, a larger output.interval or another --out"
+    running = min(max(workers, 1), len(jobs))
+    check_disk_space(out, run_bytes, running, f"the {len(jobs)} runs to do", "", advice)
 
 
 class Progress:

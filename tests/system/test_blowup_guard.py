@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from helpers import shipped_case
 
+from spraysolver.run.driver import run_simulation
 from spraysolver.simulation import RunFailure, Simulation
 
 
@@ -69,7 +70,7 @@ def test_a_failed_run_dumps_the_last_good_state(tmp_path):
 
     sim.step = step
     with pytest.raises(RunFailure, match="last_good.nc"):
-        sim.run(tmp_path)
+        run_simulation(sim, tmp_path)
     record = json.loads((tmp_path / "run.json").read_text())
     assert record["status"] == "failed" and "p = -" in record["reason"]
     with xr.open_dataset(tmp_path / "last_good.nc") as ds:

@@ -17,7 +17,9 @@ import xarray as xr
 from helpers import CASES, shipped_case
 
 from spraysolver.cli import main
-from spraysolver.simulation import Interrupted, Simulation
+from spraysolver.run.driver import run_simulation
+from spraysolver.run.handler import Interrupted
+from spraysolver.simulation import Simulation
 
 CASE = CASES / "evaporating-cloud-1d"
 # about 2 s of stepping after compilation, 20 outputs with parcel snapshots
@@ -59,20 +61,30 @@ def test_interrupted_in_process_run_resumes_to_the_same_result(tmp_path, referen
             os.kill(os.getpid(), signal.SIGINT)  # handled: the run stops after one step
 
     with pytest.raises(Interrupted) as stop:
-        sim.run(tmp_path, on_output=interrupt_after_three_outputs)
+        run_simulation(sim, tmp_path, on_output=interrupt_after_three_outputs)
     assert stop.value.signal == signal.SIGINT
     record = json.loads((tmp_path / "run.json").read_text())
     assert record["status"] == "interrupted" and "SIGINT" in record["reason"]
     assert calls[-1] < record["time_s"] < calls[-1] + 5e-5  # stopped between two outputs
     resumed = Simulation(shipped_case("evaporating-cloud-1d", *SMALL))
-    resumed.run(tmp_path, resume=True)
+    run_simulation(resumed, tmp_path, resume=True)
     assert json.loads((tmp_path / "run.json").read_text())["status"] == "completed"
     assert_same_run(tmp_path, reference)
 
 
 def start(out: Path, *extra: str) -> subprocess.Popen:
-    command = [sys.executable, "-m", "spraysolver", "run", str(CASE), "--out", str(out),
-               "--quiet", *sets(SMALL), *extra]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "spraysolver",
+        "run",
+        str(CASE),
+        "--out",
+        str(out),
+        "--quiet",
+        *sets(SMALL),
+        *extra,
+    ]
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -100,8 +112,9 @@ def test_sigkill_leaves_readable_outputs_and_a_usable_checkpoint(tmp_path, refer
     with xr.open_dataset(tmp_path / "fields.nc") as ds:  # the outputs so far are readable
         assert ds.sizes["time"] >= 4
     assert json.loads((tmp_path / "run.json").read_text())["status"] == "running"
-    assert main(["run", str(CASE), "--out", str(tmp_path), "--quiet", "--resume",
-                 *sets(SMALL)]) == 0  # fmt: skip
+    assert (
+        main(["run", str(CASE), "--out", str(tmp_path), "--quiet", "--resume", *sets(SMALL)]) == 0
+    )
     assert_same_run(tmp_path, reference)
 
 

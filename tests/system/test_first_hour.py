@@ -11,8 +11,8 @@ import time
 import pytest
 from helpers import CASES
 
-from spraysolver import simulation
 from spraysolver.cli import main
+from spraysolver.run import display
 
 
 class _Stderr(io.StringIO):
@@ -24,9 +24,9 @@ def _first_step(monkeypatch, seconds: float) -> str:
     """What ``_Progress`` prints on a non-terminal stderr when the first step takes
     ``seconds`` (with the notice threshold lowered to 0.2 s to keep the test short)."""
     err = _Stderr()
-    monkeypatch.setattr(simulation.sys, "stderr", err)
-    monkeypatch.setattr(simulation, "COMPILE_NOTICE_AFTER", 0.2)
-    progress = simulation._Progress(1.0, True, 0.0, "the hllc / mc gas step")
+    monkeypatch.setattr(display.sys, "stderr", err)
+    monkeypatch.setattr(display, "COMPILE_NOTICE_AFTER", 0.2)
+    progress = display._Progress(1.0, True, 0.0, "the hllc / mc gas step")
     time.sleep(seconds)
     progress.update(0.1)
     time.sleep(0.4)  # a notice due after the first step would show up here
@@ -47,9 +47,9 @@ def test_a_fast_first_step_prints_nothing(monkeypatch):
 
 def test_quiet_runs_print_no_notice(monkeypatch):
     err = _Stderr()
-    monkeypatch.setattr(simulation.sys, "stderr", err)
-    monkeypatch.setattr(simulation, "COMPILE_NOTICE_AFTER", 0.0)
-    progress = simulation._Progress(1.0, False, 0.0, "models")
+    monkeypatch.setattr(display.sys, "stderr", err)
+    monkeypatch.setattr(display, "COMPILE_NOTICE_AFTER", 0.0)
+    progress = display._Progress(1.0, False, 0.0, "models")
     time.sleep(0.2)
     progress.close()
     assert err.getvalue() == ""
@@ -85,8 +85,15 @@ def test_resume_of_a_completed_run_of_another_case_is_not_skipped(tmp_path, caps
     """A completed run is skipped only for the same case; another case goes on to the
     checkpoint checks, which refuse it (exit 2)."""
     out = tmp_path / "out"
-    base = ["run", str(CASES / "sod-shock-tube"), "--out", str(out), "--quiet",
-            "--set", "mesh.nx=20"]  # fmt: skip
+    base = [
+        "run",
+        str(CASES / "sod-shock-tube"),
+        "--out",
+        str(out),
+        "--quiet",
+        "--set",
+        "mesh.nx=20",
+    ]
     assert main(base) == 0
     capsys.readouterr()
     assert main([*base, "--set", change, "--resume"]) == 2

@@ -12,6 +12,7 @@ from helpers import CASES
 
 from spraysolver.case.load import load_case, validate_case
 from spraysolver.cli import main
+from spraysolver.run.driver import run_simulation
 from spraysolver.simulation import Simulation
 
 GAS_FIELDS = {"rho": "kg m-3", "u": "m s-1", "p": "Pa", "T": "K", "Y_vapor": "1"}
@@ -81,7 +82,7 @@ def test_fields_nc_is_complete_and_readable_after_every_output(tmp_path):
             np.testing.assert_array_equal(ds.rho[-1], sim.fields()["rho"][0])
         assert json.loads((tmp_path / "run.json").read_text())["status"] == "running"
 
-    Simulation(case).run(tmp_path, on_output=read_back)
+    run_simulation(Simulation(case), tmp_path, on_output=read_back)
     assert seen == list(range(2, 12))
 
 

@@ -30,10 +30,13 @@ from test_campaign import CAMPAIGN, RUNS, edit
 CASE = CASES / "evaporating-cloud-1d"
 TINY = ["mesh.nx=16", "parcels.n_ref=64", "parcels.nx_ref=16", "time.end=2e-4",
         "output.interval=2e-5"]  # fmt: skip
-INJECTOR = ['spray.cloud=[]', 'parcels.sampling="sobol"',
-            'spray.injector=[{type="cone", position=[0.01], direction=[1.0], half_angle=0.2, '
-            'speed=10.0, mass_flow_rate=1.0, start=2e-5, duration=1e-4, T=300.0, '
-            'size={type="rosin-rammler", x_char=20e-6, q=3.0, d_min=5e-6, d_max=40e-6}}]']
+INJECTOR = [
+    "spray.cloud=[]",
+    'parcels.sampling="sobol"',
+    'spray.injector=[{type="cone", position=[0.01], direction=[1.0], half_angle=0.2, '
+    "speed=10.0, mass_flow_rate=1.0, start=2e-5, duration=1e-4, T=300.0, "
+    'size={type="rosin-rammler", x_char=20e-6, q=3.0, d_min=5e-6, d_max=40e-6}}]',
+]
 """A 1D injector that starts after the first output (so t = 0 has no liquid)."""
 
 
@@ -43,14 +46,19 @@ def sets(overrides: list[str]) -> list[str]:
 
 def spraysolver(*args: str, **kwargs) -> subprocess.CompletedProcess:
     kwargs.setdefault("timeout", 600)
-    return subprocess.run([sys.executable, "-m", "spraysolver", *args], capture_output=True,
-                          text=True, **kwargs)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "spraysolver", *args], capture_output=True, text=True, **kwargs
+    )
 
 
 def start(*args: str, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "spraysolver", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            **kwargs)  # fmt: skip
+    return subprocess.Popen(
+        [sys.executable, "-m", "spraysolver", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
 
 
 def one_line_exit_2(result: subprocess.CompletedProcess, *words: str) -> None:
@@ -91,8 +99,9 @@ def test_a_second_run_or_overwrite_on_a_running_directory_is_refused(tmp_path):
     first = start("run", str(CASE), "--out", str(tmp_path), "--quiet", *sets(longer))
     wait_for(lambda: status(tmp_path).get("time_s", 0) > 0, first)
     for extra in (["--overwrite", "--set", "seed=2"], ["--resume"], []):
-        second = spraysolver("run", str(CASE), "--out", str(tmp_path), "--quiet",
-                             *sets(longer), *extra)  # fmt: skip
+        second = spraysolver(
+            "run", str(CASE), "--out", str(tmp_path), "--quiet", *sets(longer), *extra
+        )
         one_line_exit_2(second, "in use by another spraysolver run")
     campaign = tmp_path.parent / f"{tmp_path.name}.toml"
     campaign.write_text(CAMPAIGN)
@@ -105,8 +114,7 @@ def test_a_second_run_or_overwrite_on_a_running_directory_is_refused(tmp_path):
         assert ds.attrs["seed"] == 1 and ds.sizes["time"] >= 1
         assert np.isfinite(ds["rho"].values).all()
         assert np.allclose(np.diff(ds["time"].values), 1e-3, rtol=1e-9, atol=0)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz", "fields.nc",
-                                                          "run.json"]  # fmt: skip
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz", "fields.nc", "run.json"]
 
 
 def test_a_second_campaign_on_a_busy_directory_is_refused(tmp_path):
@@ -132,18 +140,27 @@ def _limit_memory(limit: int):
     return apply
 
 
-@pytest.mark.parametrize(("old", "new", "key"), [
-    ("seeds = 2\nset", "seeds = 1000000000\nset", "seeds"),
-    ("nx_ref = 16\nseeds = 2", "nx_ref = 16\nseeds = 2000000", "reference.seeds"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("old", "new", "key"),
+    [
+        ("seeds = 2\nset", "seeds = 1000000000\nset", "seeds"),
+        ("nx_ref = 16\nseeds = 2", "nx_ref = 16\nseeds = 2000000", "reference.seeds"),
+    ],
+)
 def test_a_campaign_of_a_billion_seeds_is_refused_before_anything_is_allocated(
     tmp_path, old, new, key
 ):
     path = tmp_path / "campaign.toml"
     path.write_text(edit((old, new)))
     # 3 GiB of address space: numba needs about 0.6; list(range(1e9)) would need 36
-    result = spraysolver("campaign", "run", str(path), "--out", str(tmp_path / "out"),
-                         preexec_fn=_limit_memory(3 * 2**30))  # fmt: skip
+    result = spraysolver(
+        "campaign",
+        "run",
+        str(path),
+        "--out",
+        str(tmp_path / "out"),
+        preexec_fn=_limit_memory(3 * 2**30),
+    )
     one_line_exit_2(result, key, "at most 100000", "130 kB")
     assert not (tmp_path / "out").exists()
 
@@ -218,11 +235,13 @@ def test_a_damaged_output_record_is_found_on_resume(tmp_path):
 
 def test_an_interrupted_injector_run_resumes_bit_for_bit(tmp_path):
     """The checkpoint carries each injector's random stream, Sobol' engine and count."""
-    from spraysolver.simulation import Interrupted, Simulation
+    from spraysolver.run.driver import run_simulation
+    from spraysolver.run.handler import Interrupted
+    from spraysolver.simulation import Simulation
 
     case = [*TINY, *INJECTOR, "output.parcels=true", "time.end=3e-4"]
     whole = tmp_path / "whole"
-    Simulation(shipped_case("evaporating-cloud-1d", *case)).run(whole)
+    run_simulation(Simulation(shipped_case("evaporating-cloud-1d", *case)), whole)
     calls = []
 
     def interrupt(sim):
@@ -232,8 +251,9 @@ def test_an_interrupted_injector_run_resumes_bit_for_bit(tmp_path):
 
     part = tmp_path / "part"
     with pytest.raises(Interrupted):
-        Simulation(shipped_case("evaporating-cloud-1d", *case)).run(part, on_output=interrupt)
-    Simulation(shipped_case("evaporating-cloud-1d", *case)).run(part, resume=True)
+        case_ = shipped_case("evaporating-cloud-1d", *case)
+        run_simulation(Simulation(case_), part, on_output=interrupt)
+    run_simulation(Simulation(shipped_case("evaporating-cloud-1d", *case)), part, resume=True)
     for name in ("fields.nc", "parcels.nc"):
         with xr.open_dataset(whole / name) as a, xr.open_dataset(part / name) as b:
             xr.testing.assert_identical(a.load(), b.load())
@@ -298,8 +318,10 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-@pytest.mark.parametrize(("workers", "sig"), [("1", signal.SIGINT), ("1", signal.SIGTERM),
-                                              ("2", signal.SIGINT), ("2", signal.SIGTERM)])
+@pytest.mark.parametrize(
+    ("workers", "sig"),
+    [("1", signal.SIGINT), ("1", signal.SIGTERM), ("2", signal.SIGINT), ("2", signal.SIGTERM)],
+)
 def test_a_signal_stops_a_campaign_and_a_rerun_continues(tmp_path, workers, sig):
     path, out = _campaign(tmp_path), tmp_path / "out"
     cmd = ["campaign", "run", str(path), "--out", str(out), "--workers", workers]
@@ -346,14 +368,17 @@ def test_killing_one_worker_charges_only_its_runs(tmp_path):
     path, out = _campaign(tmp_path, "2e-3"), tmp_path / "out"
     campaign, case_dir = load_campaign(path)
     results = []
-    thread = threading.Thread(target=lambda: results.extend(
-        run_campaign(campaign, case_dir, out, path.read_text(), 2)))  # fmt: skip
+    thread = threading.Thread(
+        target=lambda: results.extend(run_campaign(campaign, case_dir, out, path.read_text(), 2))
+    )
     thread.start()
     killed = []
     for _ in range(3):  # three kills of a worker in the middle of a run
+
         def busy_worker():
-            running = [p for p in out.rglob("run.json")
-                       if status(p.parent).get("status") == "running"]  # fmt: skip
+            running = [
+                p for p in out.rglob("run.json") if status(p.parent).get("status") == "running"
+            ]
             pids = [p for p in _workers(os.getpid()) if p not in killed]
             return running and pids and pids[0]
 
@@ -392,11 +417,14 @@ def test_campaign_report_refuses_a_metric_that_is_nan_everywhere(tmp_path):
 
 
 # ------------------------------------------------------------------ 10, 14: command-line errors
-@pytest.mark.parametrize(("name", "text", "words"), [
-    ("nested", "[deep]\nx = " + "[" * 50000 + "]" * 50000 + "\n", ("nested too deeply",)),
-    ("nested-tables", "[deep]\nx = " + "{a = " * 40 + "1" + "}" * 40 + "\n", ("nested 17",)),
-    ("huge-int", "[deep]\nx = 1" + "0" * 5000 + "\n", ("4300 digits",)),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "text", "words"),
+    [
+        ("nested", "[deep]\nx = " + "[" * 50000 + "]" * 50000 + "\n", ("nested too deeply",)),
+        ("nested-tables", "[deep]\nx = " + "{a = " * 40 + "1" + "}" * 40 + "\n", ("nested 17",)),
+        ("huge-int", "[deep]\nx = 1" + "0" * 5000 + "\n", ("4300 digits",)),
+    ],
+)
 def test_resource_exhausting_case_files_are_refused(tmp_path, name, text, words):
     case = tmp_path / name
     case.mkdir()
@@ -407,13 +435,17 @@ def test_resource_exhausting_case_files_are_refused(tmp_path, name, text, words)
 def test_bad_bytes_and_long_paths_on_the_command_line(tmp_path):
     bad = os.fsencode(tmp_path) + b"/out\xff"
     cmd = [sys.executable, "-m", "spraysolver", "run", str(CASE), "--quiet", *sets(TINY)]
-    for extra in ([b"--out", bad], [b"--out", os.fsencode(tmp_path / "o"), b"--set",
-                                    b'description="\xff"']):  # fmt: skip
-        result = subprocess.run([*map(os.fsencode, cmd), *extra], capture_output=True,
-                                text=True, timeout=600)  # fmt: skip
+    for extra in (
+        [b"--out", bad],
+        [b"--out", os.fsencode(tmp_path / "o"), b"--set", b'description="\xff"'],
+    ):
+        result = subprocess.run(
+            [*map(os.fsencode, cmd), *extra], capture_output=True, text=True, timeout=600
+        )
         one_line_exit_2(result, "not UTF-8")
-    one_line_exit_2(spraysolver("validate", str(CASE), "--set", "time.end=1" + "0" * 5000),
-                    "4300 digits")  # fmt: skip
+    one_line_exit_2(
+        spraysolver("validate", str(CASE), "--set", "time.end=1" + "0" * 5000), "4300 digits"
+    )
     long = tmp_path / ("a" * 300)
     one_line_exit_2(spraysolver("run", str(CASE), "--out", str(long), *sets(TINY)), "too long")
     deep = tmp_path.joinpath(*["b" * 200] * 21)
@@ -428,8 +460,14 @@ def test_a_case_toml_that_is_a_directory_is_named_so(tmp_path):
 
 def test_a_memory_limit_too_small_for_the_kernels_is_one_line(tmp_path):
     # 300 MB of address space: too little to map llvmlite's library
-    result = spraysolver("run", str(CASE), "--out", str(tmp_path / "o"), *sets(TINY),
-                         preexec_fn=_limit_memory(300 * 2**20))  # fmt: skip
+    result = spraysolver(
+        "run",
+        str(CASE),
+        "--out",
+        str(tmp_path / "o"),
+        *sets(TINY),
+        preexec_fn=_limit_memory(300 * 2**20),
+    )
     one_line_exit_2(result, "numba/llvmlite", "ulimit -v")
     assert not (tmp_path / "o").exists()
 
@@ -451,7 +489,9 @@ def test_sigint_during_start_up_is_one_line(tmp_path):
         # shell reports 130 for both, and the one line and run.json are what count
         interrupted = proc.returncode in (130, -signal.SIGINT) and "interrupted" in err
         assert proc.returncode == 0 or interrupted or (done == "completed" and not err), (
-            delay, err, proc.returncode,
+            delay,
+            err,
+            proc.returncode,
         )
 
 
@@ -480,8 +520,17 @@ def test_a_write_error_of_the_checkpoint_names_the_file(tmp_path):
 
     # 16 cells (fields.nc grows ~2 kB per output) but 20000 parcels: the checkpoint
     # (~61 bytes per parcel, 1.2 MB) passes the 400 kB file-size limit first
-    result = spraysolver("run", str(CASE), "--out", str(tmp_path), "--quiet", *sets(TINY),
-                         "--set", "parcels.n_ref=20000", preexec_fn=limit_files)  # fmt: skip
+    result = spraysolver(
+        "run",
+        str(CASE),
+        "--out",
+        str(tmp_path),
+        "--quiet",
+        *sets(TINY),
+        "--set",
+        "parcels.n_ref=20000",
+        preexec_fn=limit_files,
+    )
     assert result.returncode == 1 and len(result.stderr.splitlines()) == 1, result.stderr
     assert "checkpoint.npz" in result.stderr and "File too large" in result.stderr
 
@@ -491,9 +540,20 @@ def test_an_absurd_output_interval_is_refused_with_the_estimate(tmp_path):
     result = spraysolver("validate", str(CASE), "--set", "output.interval=1e-12")
     one_line_exit_2(result, "output.interval", "2e+09 outputs", "at most 100000")
     # 1e7 cells x 8 fields x 8 bytes x 50002 outputs = 32 TB: more than any test disk
-    result = spraysolver("run", str(CASE), "--out", str(tmp_path / "o"), "--set",
-                         "mesh.nx=10000000", "--set", "parcels.nx_ref=10000000", "--set",
-                         "time.end=1e-4", "--set", "output.interval=2e-9")  # fmt: skip
+    result = spraysolver(
+        "run",
+        str(CASE),
+        "--out",
+        str(tmp_path / "o"),
+        "--set",
+        "mesh.nx=10000000",
+        "--set",
+        "parcels.nx_ref=10000000",
+        "--set",
+        "time.end=1e-4",
+        "--set",
+        "output.interval=2e-9",
+    )
     one_line_exit_2(result, "output.interval", "outputs need about", "GiB are free")
     assert not (tmp_path / "o").exists()
 
@@ -516,8 +576,12 @@ def test_a_killed_overwrite_gives_the_previous_run_back_with_a_message(tmp_path)
     slow = ["mesh.nx=64", "parcels.n_ref=4096", "parcels.nx_ref=64", "time.end=3e-3",
             "output.interval=1.5e-3", "seed=2"]  # fmt: skip
     proc = start("run", str(CASE), "--out", str(tmp_path), "--quiet", "--overwrite", *sets(slow))
-    wait_for(lambda: (tmp_path / ".replaced-run").is_dir() and status(tmp_path).get("status")
-             == "running", proc)  # fmt: skip
+    wait_for(
+        lambda: (
+            (tmp_path / ".replaced-run").is_dir() and status(tmp_path).get("status") == "running"
+        ),
+        proc,
+    )
     proc.kill()
     proc.wait()
     assert not (tmp_path / "checkpoint.npz").exists()  # killed before its first checkpoint
@@ -536,6 +600,7 @@ def test_a_signal_after_the_last_step_reaches_the_handler_of_the_caller(tmp_path
     # handler once the run has completed, not be dropped with the run's own handler
     from helpers import shipped_case
 
+    from spraysolver.run.driver import run_simulation
     from spraysolver.simulation import Simulation
 
     received = []
@@ -548,7 +613,7 @@ def test_a_signal_after_the_last_step_reaches_the_handler_of_the_caller(tmp_path
             if s.time >= end:
                 os.kill(os.getpid(), signal.SIGTERM)
 
-        sim.run(tmp_path, on_output=on_output)
+        run_simulation(sim, tmp_path, on_output=on_output)
     finally:
         signal.signal(signal.SIGTERM, previous)
     assert status(tmp_path)["status"] == "completed"

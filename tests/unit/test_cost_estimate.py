@@ -36,11 +36,12 @@ FACTOR = 2.0
 
 
 def _measure(overrides: list[str], tmp_path) -> float:
+    from spraysolver.run.driver import run_simulation
     from spraysolver.simulation import Simulation
 
     case = load_case(CASE, COMMON + overrides)
     start = time.perf_counter()
-    Simulation(case).run(tmp_path / "_".join(overrides).replace("=", ""))
+    run_simulation(Simulation(case), tmp_path / "_".join(overrides).replace("=", ""))
     return time.perf_counter() - start
 
 

@@ -10,6 +10,7 @@ from helpers import case_from_dict, interior, simulate
 
 from spraysolver.case.errors import ConfigError
 from spraysolver.coupling.models import DEPOSITION
+from spraysolver.run.driver import run_simulation
 from spraysolver.simulation import Simulation
 from spraysolver.spray.spray import liquid_totals
 
@@ -43,12 +44,17 @@ def spray_box(dim: int = 1, walls: bool = False, **spray) -> dict:
         "seed": 5,
         "mesh": mesh,
         "time": {"end": 4e-4, "cfl": 0.5},
-        "initial": {"type": "uniform", "rho": 0.5, "u": 20.0, "v": 10.0 if dim == 2 else 0.0,
-                    "T": 900.0},
+        "initial": {
+            "type": "uniform",
+            "rho": 0.5,
+            "u": 20.0,
+            "v": 10.0 if dim == 2 else 0.0,
+            "T": 900.0,
+        },
         "boundary": boundary,
         "spray": table,
         "parcels": {"rule": "fixed-total", "n_ref": 400, "sampling": "random"},
-    }  # fmt: skip
+    }
 
 
 NOZZLE = {
@@ -140,12 +146,12 @@ def test_same_case_and_seed_give_bit_identical_fields(tmp_path):
     raw = with_coupling(spray_box(2), deposition="quadratic")
     data = []
     for k in range(2):
-        Simulation(case_from_dict(raw)).run(tmp_path / f"run{k}")
+        run_simulation(Simulation(case_from_dict(raw)), tmp_path / f"run{k}")
         with xr.open_dataset(tmp_path / f"run{k}" / "fields.nc") as ds:
             data.append(ds.load())
     xr.testing.assert_identical(data[0], data[1])
     other = dict(raw, seed=6)
-    Simulation(case_from_dict(other)).run(tmp_path / "other")
+    run_simulation(Simulation(case_from_dict(other)), tmp_path / "other")
     with xr.open_dataset(tmp_path / "other" / "fields.nc") as ds:
         assert not np.array_equal(ds["Y_vapor"].values, data[0]["Y_vapor"].values)
 
@@ -201,7 +207,7 @@ def test_parcel_snapshots_are_a_ragged_array_of_every_output(tmp_path):
     raw["output"] = {"interval": 1e-4, "parcels": True}
     counts = []
     sim = Simulation(case_from_dict(raw))
-    sim.run(tmp_path, on_output=lambda s: counts.append(s.spray.parcels.n))
+    run_simulation(sim, tmp_path, on_output=lambda s: counts.append(s.spray.parcels.n))
     with xr.open_dataset(tmp_path / "parcels.nc") as ds:
         rows = ds["row_size"].values
         assert list(ds["time"].values) == pytest.approx([0.0, 1e-4, 2e-4, 3e-4, 4e-4])
@@ -237,7 +243,7 @@ def test_spray_time_step_limits_hold_and_are_reported(tmp_path, limit, value):
         original(dt)
 
     sim.step = step
-    sim.run(tmp_path)
+    run_simulation(sim, tmp_path)
     assert max(worst) <= value * (1 + 1e-12)
     name = limit.replace("_cfl", "-cfl").replace("_fraction", "")
     limits = json.loads((tmp_path / "run.json").read_text())["dt_limits"]
@@ -282,11 +288,16 @@ def test_volume_injector_adds_exactly_what_it_releases(dim, deposition):
     # liquid change by exactly the mass, momentum and energy the injector released
     raw = with_coupling(spray_box(dim), deposition=deposition)
     injector = {
-        "type": "volume", "x": [0.002, 0.018], "profile_x": {"type": "fourier", "cos": [-1.0]},
-        "direction": [1.0, 1.0] if dim == 2 else [1.0], "speed": 5.0,
+        "type": "volume",
+        "x": [0.002, 0.018],
+        "profile_x": {"type": "fourier", "cos": [-1.0]},
+        "direction": [1.0, 1.0] if dim == 2 else [1.0],
+        "speed": 5.0,
         "mass_flow_rate": 0.4 if dim == 2 else 50.0,  # about 1 kg m-3 of liquid over the region
-        "duration": 3e-4, "T": 310.0, "size": {"type": "monodisperse", "d": 15e-6},
-    }  # fmt: skip
+        "duration": 3e-4,
+        "T": 310.0,
+        "size": {"type": "monodisperse", "d": 15e-6},
+    }
     if dim == 2:
         injector.update(y=[0.001, 0.009], profile_y={"type": "fourier", "sin": [0.5]})
     raw["spray"] = {"fuel": "n-decane", "injector": [injector]}

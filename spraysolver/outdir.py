@@ -1,0 +1,200 @@
+"""Output directories: claiming one, replacing a run in it and putting it back, telling a
+completed run, and checking the free space, for ``spraysolver run`` and campaigns alike.
+
+A directory is *claimed* when its path is usable (``check_out_path``: UTF-8, short enough)
+and it can be created and written (``check_writable``); the caller then locks it
+(``dirlock.DirectoryLock``). ``--overwrite`` moves the previous run into ``.replaced-run``
+(``set_aside``) and puts it back if the new run leaves nothing to continue from
+(``restore_if_nothing_written``, and ``recover_replaced_run`` after a kill). A run is
+*completed* (``completed``) when ``run.json`` says so and ``fields.nc`` holds exactly the
+case asked for up to its end time. Every refusal is a ``case.errors.BadInput``: one line,
+exit status 2, nothing written.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+
+from spraysolver.case.errors import BadInput
+from spraysolver.case.schema import Case
+from spraysolver.checkpoint import CHECKPOINT_FILE
+from spraysolver.output import FIELDS_FILE, OUTPUT_FILES, RUN_FILE, SPACE_MARGIN, output_records
+
+MAX_PATH = 4096 - 64
+"""Longest output directory path: PATH_MAX (4096 on Linux) less room for the file names."""
+
+REPLACED_RUN = ".replaced-run"
+"""Where ``--overwrite`` keeps the run it replaces until the new run has an output."""
+
+
+# -- claiming
+
+
+def check_out_path(path: Path, option: str) -> None:
+    """Refuse an output path that is not UTF-8, or too long for the file system, in one line
+    (its files' names must also fit; every name is encoded as UTF-8 in ``run.json`` and
+    the netCDF attributes)."""
+    text = str(path)
+    try:
+        raw = text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise BadInput(
+            option, "", f"not UTF-8 text (got {ascii(text)}); use a UTF-8 path"
+        ) from None
+    longest = max((len(part.encode()) for part in Path(text).parts), default=0)
+    limit = 255  # NAME_MAX of every Linux file system
+    total = len(os.path.abspath(raw))
+    if longest > limit or total > MAX_PATH:
+        raise BadInput(
+            option,
+            "",
+            f"path too long (a name of {longest} bytes, {total} in all; at most "
+            f"{limit} per name and {MAX_PATH} in all)",
+        )
+
+
+def check_writable(out_dir: Path) -> None:
+    """Refuse an output directory that cannot be created or written: create it if needed
+    and write and remove a probe file (a directory this created is removed on refusal)."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise BadInput(out_dir, "", "exists and is not a directory")
+    created = not out_dir.exists()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".spraysolver-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        if created and out_dir.is_dir() and not any(out_dir.iterdir()):
+            out_dir.rmdir()
+        reason = err.strerror or str(err)
+        raise BadInput(out_dir, "", f"cannot write the output here ({reason})") from None
+
+
+# -- free space
+
+
+def check_disk(
+    out_dir: Path, run_bytes: list[int], running: int, what: str, key: str, advice: str
+) -> None:
+    """Refuse runs whose outputs would not fit in the free space where ``out_dir`` is.
+
+    Each run needs its outputs (``run_bytes``, from ``case.rules.output_bytes``) times the
+    margin ``output.SPACE_MARGIN`` for the file format; each of the ``running`` runs at a
+    time needs besides the copy its next output is written to (``output.FieldWriter``
+    writes each output to a copy of the file, renamed over it when complete), counted as
+    the largest run's. One run alone thus needs its outputs twice. ``what`` names what
+    needs the space, ``key`` the case key to name, ``advice`` what to change.
+    """
+    if not run_bytes:
+        return
+    need = SPACE_MARGIN * (sum(run_bytes) + max(run_bytes) * running)
+    stat = os.statvfs(out_dir)
+    free = stat.f_bavail * stat.f_frsize
+    if need > free:
+        raise BadInput(
+            out_dir,
+            key,
+            f"{what} need about {need / 2**30:.3g} GiB (8 bytes per value, x{SPACE_MARGIN} "
+            "for the file format, and the copy each running run writes its next output to), "
+            f"{free / 2**30:.3g} GiB are free here; {advice}",
+        )
+
+
+# -- a completed run
+
+
+def completed(out_dir: Path, case: Case) -> bool:
+    """Whether ``out_dir`` holds a completed run of exactly ``case``: ``run.json`` says
+    ``completed``, and ``fields.nc`` opens, carries the same resolved case (its
+    ``case_toml`` attribute) and ends at the case's end time."""
+    import netCDF4
+
+    try:
+        record = json.loads((out_dir / RUN_FILE).read_text(encoding="utf-8"))
+        if record.get("status") != "completed":
+            return False
+        with netCDF4.Dataset(out_dir / FIELDS_FILE, "r") as ds:
+            written = ds.getncattr("case_toml")
+            last = float(ds["time"][-1])
+    except (OSError, ValueError, KeyError, AttributeError, IndexError, RuntimeError):
+        return False
+    return written == case.to_toml() and last == case.time.end
+
+
+# -- replacing a run and putting it back
+
+
+def set_aside(out_dir: Path, names: list[str]) -> Path | None:
+    """``--overwrite``: move the previous run's files into a hidden directory (renames are
+    atomic), so that the new run starts clean and the old one can come back if the new one
+    leaves nothing it can continue from."""
+    if not names:
+        return None
+    backup = out_dir / REPLACED_RUN
+    if backup.exists():  # the older run an earlier, continuable --overwrite replaced
+        shutil.rmtree(backup)
+        print(
+            f"spraysolver: removed {backup} (the run replaced by an earlier --overwrite)",
+            file=sys.stderr,
+        )
+    backup.mkdir()
+    for name in names:
+        os.replace(out_dir / name, backup / name)
+    return backup
+
+
+def recover_replaced_run(out_dir: Path, overwrite: bool) -> None:
+    """An ``--overwrite`` that was killed (SIGKILL, power cut) before its first checkpoint
+    left the previous run in ``.replaced-run`` and nothing to continue: put the previous run
+    back, and say so, before anything else happens in the directory."""
+    backup = out_dir / REPLACED_RUN
+    if not backup.is_dir():
+        return
+    try:
+        status = json.loads((out_dir / RUN_FILE).read_text(encoding="utf-8")).get("status")
+    except (OSError, ValueError, AttributeError):
+        status = None
+    continuable = (out_dir / CHECKPOINT_FILE).is_file() or status in ("completed", "failed")
+    if continuable and output_records(out_dir / FIELDS_FILE) > 0:
+        if not overwrite:
+            print(
+                f"spraysolver: note: {backup} holds the run an --overwrite replaced; it is "
+                "removed when this run completes",
+                file=sys.stderr,
+            )
+        return
+    _put_back(out_dir, backup)
+    print(
+        f"spraysolver: note: put back the previous run from {backup}: the --overwrite that "
+        "replaced it was stopped before its first checkpoint",
+        file=sys.stderr,
+    )
+
+
+def restore_if_nothing_written(out_dir: Path, backup: Path | None) -> None:
+    """Put the previous run back when the new one failed before its first complete
+    output (its partial files are removed)."""
+    if backup is None or not backup.exists() or output_records(out_dir / FIELDS_FILE) > 0:
+        return
+    _put_back(out_dir, backup)
+
+
+def discard_replaced_run(out_dir: Path) -> None:
+    """Remove the run an ``--overwrite`` set aside, once the replacing run completed."""
+    backup = out_dir / REPLACED_RUN
+    if backup.exists():
+        shutil.rmtree(backup)
+
+
+def _put_back(out_dir: Path, backup: Path) -> None:
+    """Replace the output files of ``out_dir`` by the run set aside in ``backup``."""
+    for name in OUTPUT_FILES:
+        (out_dir / name).unlink(missing_ok=True)
+    for path in backup.iterdir():
+        os.replace(path, out_dir / path.name)
+    backup.rmdir()
