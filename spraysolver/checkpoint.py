@@ -85,8 +85,10 @@ def save(out_dir: Path, case_toml: str, state: dict[str, np.ndarray], progress: 
     path = Path(out_dir) / CHECKPOINT_FILE
     tmp = path.with_name(path.name + ".tmp")
     meta = {"format": FORMAT, "case_toml": case_toml, "progress": progress.__dict__}
-    arrays = {"meta": np.array(json.dumps(meta)), **{f"state/{k}": np.asarray(v)
-                                                     for k, v in state.items()}}  # fmt: skip
+    arrays = {
+        "meta": np.array(json.dumps(meta)),
+        **{f"state/{k}": np.asarray(v) for k, v in state.items()},
+    }
     arrays[DIGEST_KEY] = np.array(_digest(arrays))
     try:
         with open(tmp, "wb") as handle:
@@ -203,11 +205,16 @@ def verify_outputs(out_dir: Path, case_toml: str, seed: int, progress: Progress)
 
     from spraysolver.output import FIELDS_FILE, PARCELS_FILE
 
-    files = [(FIELDS_FILE, progress.field_records, progress.field_digest,
-              progress.field_variables)]  # fmt: skip
+    files = [(FIELDS_FILE, progress.field_records, progress.field_digest, progress.field_variables)]
     if progress.parcel_records:
-        files.append((PARCELS_FILE, progress.parcel_records, progress.parcel_digest,
-                      progress.parcel_variables))  # fmt: skip
+        files.append(
+            (
+                PARCELS_FILE,
+                progress.parcel_records,
+                progress.parcel_digest,
+                progress.parcel_variables,
+            )
+        )
     for name, records, digest, names in files:
         path = Path(out_dir) / name
         try:
@@ -219,8 +226,10 @@ def verify_outputs(out_dir: Path, case_toml: str, seed: int, progress: Progress)
                         "the checkpoint's); it cannot be continued"
                     )
                 if len(ds.dimensions["time"]) < records:
-                    raise ValueError(f"holds {len(ds.dimensions['time'])} outputs, the "
-                                     f"checkpoint expects {records}")  # fmt: skip
+                    raise ValueError(
+                        f"holds {len(ds.dimensions['time'])} outputs, the "
+                        f"checkpoint expects {records}"
+                    )
                 got = ""
                 for one in record_digests(ds, 0, records, names):
                     got = chain(got, one)

@@ -37,10 +37,11 @@ class DirectoryLock:
             os.close(fd)
             if err.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
                 raise BadInput(
-                    self.directory, "",
+                    self.directory,
+                    "",
                     "is in use by another spraysolver run or campaign (it holds the "
                     f"directory's lock); wait for it to end or stop it before this {self.what}",
-                ) from None  # fmt: skip
+                ) from None
             if err.errno in (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL):
                 return self  # no flock on this file system: unprotected (module docstring)
             raise

@@ -66,7 +66,8 @@ SERIES_ATTRS = {
     "outflow_mass": ("kg {L}", "liquid mass carried out through open boundaries so far"),
     "penetration": ("m", "distance from the first nozzle injector holding 95 % of the liquid mass"),
     "sauter_mean_diameter": (
-        "m", "Sauter mean diameter D32 of the droplets in the domain (0 when there is no liquid)"
+        "m",
+        "Sauter mean diameter D32 of the droplets in the domain (0 when there is no liquid)",
     ),
 }
 
@@ -237,10 +238,14 @@ class FieldWriter:
                     continue
                 ds.createDimension(name, len(centres))
                 var = ds.createVariable(name, "f8", (name,))
-                var.setncatts({
-                    "units": "m", "standard_name": STANDARD_NAMES[name],
-                    "long_name": f"cell-centre {name} coordinate", "axis": name.upper(),
-                })  # fmt: skip
+                var.setncatts(
+                    {
+                        "units": "m",
+                        "standard_name": STANDARD_NAMES[name],
+                        "long_name": f"cell-centre {name} coordinate",
+                        "axis": name.upper(),
+                    }
+                )
                 var[:] = centres
             for name in field_names:
                 units, long_name = FIELD_ATTRS[name]
@@ -300,10 +305,12 @@ class ParcelWriter:
             rows = ds.createVariable("row_size", "i4", ("time",))
             rows.setncatts({"long_name": "parcels in each snapshot", "sample_dimension": "parcel"})
             ptime = ds.createVariable("parcel_time", "f8", ("parcel",))
-            ptime.setncatts({
-                **{k: v for k, v in TIME_ATTRS.items() if k != "axis"},
-                "long_name": "simulated time of the snapshot",
-            })  # fmt: skip
+            ptime.setncatts(
+                {
+                    **{k: v for k, v in TIME_ATTRS.items() if k != "axis"},
+                    "long_name": "simulated time of the snapshot",
+                }
+            )
             for name in self.names:
                 units, long_name = PARCEL_ATTRS[name]
                 var = ds.createVariable(f"parcel_{name}", "f8", ("parcel",))

@@ -213,13 +213,19 @@ def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0
                 functional = np.nanmean(ds[f"{name}_functional"].sel(rule=rule).values, axis=1)
             p, f_ext, gci, note = richardson(dx, functional)
             values = {
-                "observed_order": observed_order(dx, mean), "order_ci_low": low,
-                "order_ci_high": high, "theoretical_order": min((1 + b) / 2, q),
+                "observed_order": observed_order(dx, mean),
+                "order_ci_low": low,
+                "order_ci_high": high,
+                "theoretical_order": min((1 + b) / 2, q),
                 "spread_order": observed_order(dx, lv["cell_std"][m, r]),
-                "spread_ci_low": spread_low, "spread_ci_high": spread_high,
-                "fit_A": A, "fit_B": B, "richardson_order": p,
-                "richardson_extrapolated": f_ext, "gci_fine": gci,
-            }  # fmt: skip
+                "spread_ci_low": spread_low,
+                "spread_ci_high": spread_high,
+                "fit_A": A,
+                "fit_B": B,
+                "richardson_order": p,
+                "richardson_extrapolated": f_ext,
+                "gci_fine": gci,
+            }
             for key, value in values.items():
                 per_rule[key][m, r] = value
             notes[m, r] = note
@@ -336,8 +342,9 @@ def write_csv(conv: xr.Dataset, path: Path) -> None:
                 for k, nx in enumerate(conv["nx"].values):
                     vals = [repr(float(cr[v].values[k])) for v in level]
                     dx = repr(float(conv["dx"].values[k]))
-                    w.writerow([metric, c["metric_units"].item(), rule, int(nx), dx,
-                                *vals, *per_rule])  # fmt: skip
+                    w.writerow(
+                        [metric, c["metric_units"].item(), rule, int(nx), dx, *vals, *per_rule]
+                    )
 
 
 def plot(conv: xr.Dataset, out: Path) -> list[Path]:
@@ -369,8 +376,14 @@ def plot(conv: xr.Dataset, out: Path) -> list[Path]:
             p = cr["theoretical_order"].item()
             coarse = int(np.argmax(dx))
             if np.isfinite(mean[coarse]) and mean[coarse] > 0:
-                ax.plot(dx, mean[coarse] * (dx / dx[coarse]) ** p, color=colour, lw=0.8,
-                        alpha=0.5, label=f"slope {p:.2g} (theory)")  # fmt: skip
+                ax.plot(
+                    dx,
+                    mean[coarse] * (dx / dx[coarse]) ** p,
+                    color=colour,
+                    lw=0.8,
+                    alpha=0.5,
+                    label=f"slope {p:.2g} (theory)",
+                )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("dx (m)")
@@ -421,4 +434,3 @@ def main(argv: list[str] | None = None) -> int:
     for p in paths:
         print(p)
     return 0
-

@@ -366,8 +366,25 @@ def _linear_axis(position, origin, inv_d, n):
     return k.astype(np.intp), t - k
 
 
-def parcel_step(W, thermo, S, inv_volume_dt, grid_args, x, y, u, v, d, T, count, status, dt,
-                fuel, carrier, chunk=CHUNK):  # fmt: skip
+def parcel_step(
+    W,
+    thermo,
+    S,
+    inv_volume_dt,
+    grid_args,
+    x,
+    y,
+    u,
+    v,
+    d,
+    T,
+    count,
+    status,
+    dt,
+    fuel,
+    carrier,
+    chunk=CHUNK,
+):
     """Advance every ``ALIVE`` parcel with ``d > 0`` by ``dt`` and add its exchanges to ``S``.
 
     Arguments as ``parcel_step_kernel`` (2D periodic, linear interpolation and deposition,
@@ -458,8 +475,19 @@ def _main() -> None:
     fuel, carrier = FUELS["n-heptane"].params, AIR.params
     start = time.perf_counter()
     for _ in range(args.steps):
-        parcel_step(gas.W, gas.thermo, S, scale, grid_args, *(state[k] for k in "xyuvdT"),
-                    state["count"], state["status"], dt, fuel, carrier)  # fmt: skip
+        parcel_step(
+            gas.W,
+            gas.thermo,
+            S,
+            scale,
+            grid_args,
+            *(state[k] for k in "xyuvdT"),
+            state["count"],
+            state["status"],
+            dt,
+            fuel,
+            carrier,
+        )
         np.mod(state["x"], 1.0, out=state["x"])
         np.mod(state["y"], 1.0, out=state["y"])
     elapsed = time.perf_counter() - start

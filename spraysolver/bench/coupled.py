@@ -131,16 +131,25 @@ def coupled_workload(
 
     parts = gas_alone + parcels_alone
     value = parcel_steps / total
-    record.update({
-        "value": value, "step_s": step_s["median"], "step_s_min": step_s["min"],
-        "step_s_max": step_s["max"], "warmup_s": warmup, **split,
-        "gas_alone_s": gas_alone, "parcels_alone_s": parcels_alone,
-        "ratio_to_parts": step_s["median"] / parts, "target_ratio": TARGET_RATIO,
-        "meets_target": step_s["median"] / parts <= TARGET_RATIO,
-        "deposition_alone_s": deposition, "output_s": output,
-        "coupling": f"{sim.case.coupling.interpolation} interpolation, "
-                    f"{sim.case.coupling.deposition} deposition, {coupler.splitting} splitting",
-    })  # fmt: skip
+    record.update(
+        {
+            "value": value,
+            "step_s": step_s["median"],
+            "step_s_min": step_s["min"],
+            "step_s_max": step_s["max"],
+            "warmup_s": warmup,
+            **split,
+            "gas_alone_s": gas_alone,
+            "parcels_alone_s": parcels_alone,
+            "ratio_to_parts": step_s["median"] / parts,
+            "target_ratio": TARGET_RATIO,
+            "meets_target": step_s["median"] / parts <= TARGET_RATIO,
+            "deposition_alone_s": deposition,
+            "output_s": output,
+            "coupling": f"{sim.case.coupling.interpolation} interpolation, "
+            f"{sim.case.coupling.deposition} deposition, {coupler.splitting} splitting",
+        }
+    )
     text = (
         f"coupled spray-jet-2d {nx}x{ny}, {n_parcels:.0e} parcels: {step_s['median']:.3g} s "
         f"per step, {value / 1e6:.3g} M parcel-steps/s; split "
@@ -180,8 +189,18 @@ def _standalone_parcels(sim, dt: float, steps: int) -> float:
         parcels = (p.x, p.y, p.u, p.v, p.d, p.T, p.count, p.status)
         droplet = (spray.fuel_params, spray.carrier_params, spray.model_params)
         kernel(
-            W, sim.gas.thermo, S, 1.0 / (sim.grid.cell_volume * dt), sim.grid.geometry,
-            sim.coupler._bc, sim.coupler._h, parcels, dt, droplet, True, 0.0,
-        )  # fmt: skip
+            W,
+            sim.gas.thermo,
+            S,
+            1.0 / (sim.grid.cell_volume * dt),
+            sim.grid.geometry,
+            sim.coupler._bc,
+            sim.coupler._h,
+            parcels,
+            dt,
+            droplet,
+            True,
+            0.0,
+        )
         times.append(time.perf_counter() - t0)
     return median_spread(times)["median"]

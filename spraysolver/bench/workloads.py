@@ -90,9 +90,14 @@ def gas_case(nx: int, ny: int, transport: str = "inviscid"):
     vapour = dataclasses.replace(FUELS["n-decane"], molar_mass=0.14228, cp_vapour=1650.0)
     carrier = Carrier.from_gas_constant(mixture.R_c, mixture.cv_c)
     gas = Gas(
-        grid, mixture, bcs, **GAS_SCHEME, transport=transport, fuel=vapour.params,
+        grid,
+        mixture,
+        bcs,
+        **GAS_SCHEME,
+        transport=transport,
+        fuel=vapour.params,
         carrier=carrier.params,
-    )  # fmt: skip
+    )
     X, Y = np.meshgrid(2 * np.pi * grid.x_centres, 2 * np.pi * grid.y_centres)
     W = np.array(
         [
@@ -235,10 +240,16 @@ def gas_workload(
         b_steps = b_warmup = max_diff = None
         if baseline is not None:
             solver = baseline.NumpyGas(
-                nx, ny, gas.grid.dx, gas.grid.dy, gas.thermo,
-                limiter=GAS_SCHEME["reconstruction"], flux=GAS_SCHEME["flux"],
-                integrator=GAS_SCHEME["integrator"], boundaries="periodic",
-            )  # fmt: skip
+                nx,
+                ny,
+                gas.grid.dx,
+                gas.grid.dy,
+                gas.thermo,
+                limiter=GAS_SCHEME["reconstruction"],
+                flux=GAS_SCHEME["flux"],
+                integrator=GAS_SCHEME["integrator"],
+                boundaries="periodic",
+            )
             np.copyto(solver.U, U0)
             b_warmup = time_steps(solver.advance, dt, 1)
             b_steps = baseline_steps or max(2, math.ceil(baseline_seconds / b_warmup))
@@ -324,9 +335,17 @@ STARTUP_TARGET = 3.0
 def _run_case(case_dir: Path, nx: int, out: Path) -> tuple[float, dict]:
     """Wall seconds of one ``python -m spraysolver run`` subprocess, and its ``run.json``."""
     command = [
-        sys.executable, "-m", "spraysolver", "run", str(case_dir),
-        "--set", f"mesh.nx={nx}", "--out", str(out), "--quiet",
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "spraysolver",
+        "run",
+        str(case_dir),
+        "--set",
+        f"mesh.nx={nx}",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - start
@@ -414,11 +433,15 @@ def parcel_case(nx: int, ny: int, n_parcels: int, seed: int = 1):
     gas.update_primitives()
     rng = np.random.default_rng(seed)
     state = {
-        "x": rng.uniform(0.0, 1.0, n_parcels), "y": rng.uniform(0.0, 1.0, n_parcels),
-        "u": rng.normal(60.0, 10.0, n_parcels), "v": rng.normal(-40.0, 10.0, n_parcels),
-        "d": rng.uniform(10e-6, 50e-6, n_parcels), "T": np.full(n_parcels, 300.0),
-        "count": np.ones(n_parcels), "status": np.full(n_parcels, ALIVE, dtype=np.int8),
-    }  # fmt: skip
+        "x": rng.uniform(0.0, 1.0, n_parcels),
+        "y": rng.uniform(0.0, 1.0, n_parcels),
+        "u": rng.normal(60.0, 10.0, n_parcels),
+        "v": rng.normal(-40.0, 10.0, n_parcels),
+        "d": rng.uniform(10e-6, 50e-6, n_parcels),
+        "T": np.full(n_parcels, 300.0),
+        "count": np.ones(n_parcels),
+        "status": np.full(n_parcels, ALIVE, dtype=np.int8),
+    }
     return gas, state, 1e-5
 
 
@@ -442,9 +465,14 @@ def memory_bandwidth(n_bytes: int = 256 * 2**20, repeats: int = 5) -> float:
 
 
 def parcels_workload(
-    *, nx: int = 256, ny: int = 256, n_parcels: int = 1_000_000, steps: int = 3,
-    repeats: int = 3, baseline_steps: int = 1,
-) -> Iterator[Result]:  # fmt: skip
+    *,
+    nx: int = 256,
+    ny: int = 256,
+    n_parcels: int = 1_000_000,
+    steps: int = 3,
+    repeats: int = 3,
+    baseline_steps: int = 1,
+) -> Iterator[Result]:
     """One parcel step: linear interpolation, Schiller-Naumann drag, Spalding
     evaporation, Ranz-Marshall heating, linear (CIC) deposition, move; numba kernel vs the
     plain-NumPy version of the same work (``spraysolver/baselines/numpy_parcels.py``).
@@ -498,10 +526,24 @@ def parcels_workload(
     baseline, unavailable = parcel_numpy_baseline()
 
     def baseline_step(state):
-        baseline.parcel_step(gas.W, gas.thermo, S, scale, grid_args,
-                             state["x"], state["y"], state["u"], state["v"], state["d"],
-                             state["T"], state["count"], state["status"], dt, fuel,
-                             carrier)  # fmt: skip
+        baseline.parcel_step(
+            gas.W,
+            gas.thermo,
+            S,
+            scale,
+            grid_args,
+            state["x"],
+            state["y"],
+            state["u"],
+            state["v"],
+            state["d"],
+            state["T"],
+            state["count"],
+            state["status"],
+            dt,
+            fuel,
+            carrier,
+        )
         wrap(state)
 
     def rates_of(advance, n_steps, start):
@@ -533,8 +575,10 @@ def parcels_workload(
         S.fill(0.0)
         numpy_state = copied()
         baseline_step(numpy_state)  # also the baseline's warm-up
-        diffs = [np.abs(numpy_state[k] - numba_state[k]).max() / np.abs(numba_state[k]).max()
-                 for k in ("u", "v", "d", "T", "x", "y")]  # fmt: skip
+        diffs = [
+            np.abs(numpy_state[k] - numba_state[k]).max() / np.abs(numba_state[k]).max()
+            for k in ("u", "v", "d", "T", "x", "y")
+        ]
         interior = gas.interior(numba_S)
         diffs.append(_max_relative_difference(interior, gas.interior(S)))
         max_diff = float(max(diffs))
@@ -544,30 +588,46 @@ def parcels_workload(
     bound_ns = PARCEL_BYTES_MOVED / bandwidth * 1e9
     droplet_ns = droplet_pass_ns(state0, gas, dt, droplet)
     record = {
-        "workload": "parcels", "value": stats["median"], "unit": "parcel-steps/s",
-        "nx": nx, "ny": ny, "n_parcels": n_parcels, "steps": steps, "repeats": repeats,
-        "value_min": stats["min"], "value_max": stats["max"], "spread": stats["spread"],
-        "ns_per_parcel_step": 1e9 / stats["median"], "warmup_s": warmup,
+        "workload": "parcels",
+        "value": stats["median"],
+        "unit": "parcel-steps/s",
+        "nx": nx,
+        "ny": ny,
+        "n_parcels": n_parcels,
+        "steps": steps,
+        "repeats": repeats,
+        "value_min": stats["min"],
+        "value_max": stats["max"],
+        "spread": stats["spread"],
+        "ns_per_parcel_step": 1e9 / stats["median"],
+        "warmup_s": warmup,
         "models": "linear interpolation + " + " + ".join(PARCEL_MODELS) + " + linear deposition",
         "bytes_state_per_parcel": Parcels.BYTES_PER_PARCEL,
         "bytes_sort_per_parcel": SORT_BYTES_PER_PARCEL,
         "bytes_windows_per_parcel": window_bytes / n_parcels,
-        "bytes_per_parcel": Parcels.BYTES_PER_PARCEL + SORT_BYTES_PER_PARCEL
+        "bytes_per_parcel": Parcels.BYTES_PER_PARCEL
+        + SORT_BYTES_PER_PARCEL
         + window_bytes / n_parcels,
         "bytes_moved_per_parcel_step": PARCEL_BYTES_MOVED,
-        "memory_bandwidth_GBps": bandwidth / 1e9, "bandwidth_bound_ns": bound_ns,
+        "memory_bandwidth_GBps": bandwidth / 1e9,
+        "bandwidth_bound_ns": bound_ns,
         "times_bandwidth_bound": 1e9 / stats["median"] / bound_ns,
         "baseline": "numpy" if baseline is not None else None,
         "baseline_unavailable": unavailable or None,
-        "baseline_value": base["median"], "baseline_min": base["min"],
-        "baseline_max": base["max"], "baseline_spread": base["spread"],
+        "baseline_value": base["median"],
+        "baseline_min": base["min"],
+        "baseline_max": base["max"],
+        "baseline_spread": base["spread"],
         "baseline_steps": baseline_steps if baseline is not None else None,
         "baseline_ns_per_parcel_step": 1e9 / base["median"] if base["median"] else None,
-        "ratio": ratio, "max_rel_diff": max_diff,
-        "target_value": PARCEL_TARGET, "meets_target": stats["median"] >= PARCEL_TARGET,
-        "droplet_pass_ns": droplet_ns, "droplet_pass_floor_value": 1e9 / droplet_ns,
+        "ratio": ratio,
+        "max_rel_diff": max_diff,
+        "target_value": PARCEL_TARGET,
+        "meets_target": stats["median"] >= PARCEL_TARGET,
+        "droplet_pass_ns": droplet_ns,
+        "droplet_pass_floor_value": 1e9 / droplet_ns,
         "droplet_pass_share": droplet_ns * stats["median"] / 1e9,
-    }  # fmt: skip
+    }
     text = (
         f"parcels {n_parcels:.0e} on {nx}x{ny}: {stats['median'] / 1e6:.3g} M parcel-steps/s "
         f"({record['ns_per_parcel_step']:.0f} ns per parcel-step; {record['models']}); "
@@ -701,11 +761,14 @@ def threaded(workload: Callable[[], Iterator[Result]]) -> Iterator[Result]:
                     single[key] = value
                 elif value and single.get(key):
                     speedup = value / single[key]
-                    record.update({
-                        "speedup": speedup, "parallel_efficiency": speedup / n,
-                        "target_speedup": SPEEDUP_TARGET if n == 2 else None,
-                        "meets_speedup_target": speedup >= SPEEDUP_TARGET if n == 2 else None,
-                    })  # fmt: skip
+                    record.update(
+                        {
+                            "speedup": speedup,
+                            "parallel_efficiency": speedup / n,
+                            "target_speedup": SPEEDUP_TARGET if n == 2 else None,
+                            "meets_speedup_target": speedup >= SPEEDUP_TARGET if n == 2 else None,
+                        }
+                    )
                     text += f": {speedup:.2f}x one thread, efficiency {speedup / n:.0%}"
                 yield Result(record, text)
     finally:

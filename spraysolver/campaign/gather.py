@@ -76,9 +76,15 @@ def write_campaign_nc(
         table.gather_level(rule, nx, level_jobs, failed, reference)
     data: dict[str, tuple] = {}
     for metric in campaign.metric:
-        data.update(_metric_variables(metric, table.per_metric[metric.name],
-                                      ref_units.get(metric.name, "1"), ref_used,
-                                      reference.get(metric.name)))  # fmt: skip
+        data.update(
+            _metric_variables(
+                metric,
+                table.per_metric[metric.name],
+                ref_units.get(metric.name, "1"),
+                ref_used,
+                reference.get(metric.name),
+            )
+        )
     data.update(table.run_variables(base))
     length = base.mesh.x[1] - base.mesh.x[0]
     ds = xr.Dataset(data, coords=table.coordinates(length))
@@ -196,9 +202,12 @@ class _Table:
         levels_arr = np.array(self.levels, np.int64)
         ny_factor = 1 if base.mesh.dim == 1 else base.mesh.ny / base.mesh.nx
         data["n_cells"] = (
-            ("nx",), (levels_arr * levels_arr * ny_factor).astype(np.int64) if base.mesh.dim == 2
-            else levels_arr, {"units": "1", "long_name": "cells of the mesh"},
-        )  # fmt: skip
+            ("nx",),
+            (levels_arr * levels_arr * ny_factor).astype(np.int64)
+            if base.mesh.dim == 2
+            else levels_arr,
+            {"units": "1", "long_name": "cells of the mesh"},
+        )
         return data
 
     def coordinates(self, length: float) -> dict[str, tuple]:
@@ -207,11 +216,17 @@ class _Table:
         return {
             "rule": ("rule", np.array(self.rules, dtype=object), {"long_name": "parcel rule"}),
             "nx": ("nx", np.array(levels, np.int64), {"units": "1", "long_name": "cells in x"}),
-            "seed": ("seed", np.array(self.seeds, np.int64),
-                     {"units": "1", "long_name": "case seed"}),
-            "dx": ("nx", length / np.array(levels, float),
-                   {"units": "m", "long_name": "cell size"}),
-        }  # fmt: skip
+            "seed": (
+                "seed",
+                np.array(self.seeds, np.int64),
+                {"units": "1", "long_name": "case seed"},
+            ),
+            "dx": (
+                "nx",
+                length / np.array(levels, float),
+                {"units": "m", "long_name": "cell size"},
+            ),
+        }
 
 
 def _paired(
@@ -246,37 +261,44 @@ def _metric_variables(
         "metric_kind": "field" if metric.field else "series",
         "norm": metric.norm,
         "norm_definition": {
-            "L1": "sum |e| dV / V", "L2": "sqrt(sum e^2 dV / V)", "Linf": "max |e|"
+            "L1": "sum |e| dV / V",
+            "L2": "sqrt(sum e^2 dV / V)",
+            "Linf": "max |e|",
         }[metric.norm],
         "reference": ref_used,
         "restriction": "exact conservative cell averaging over reference.nx / nx fine cells"
         if metric.field
         else "none (common output times)",
-    }  # fmt: skip
+    }
     name = metric.name
     return {
         name: (dims3, slot["error"], {**attrs, "long_name": f"{metric.norm} error of {what}"}),
         f"{name}_bias": (
-            dims2, slot["bias"],
+            dims2,
+            slot["bias"],
             {**attrs, "long_name": f"{metric.norm} norm of ensemble mean minus reference, {what}"},
         ),
         f"{name}_cell_std": (
-            dims2, slot["cell_std"],
+            dims2,
+            slot["cell_std"],
             {**attrs, "long_name": f"{metric.norm} norm of the per-cell std over seeds, {what}"},
         ),
         f"{name}_deviation": (
-            dims3, slot["deviation"],
+            dims3,
+            slot["deviation"],
             {"units": units, "long_name": f"{metric.norm} norm of run minus ensemble mean, {what}"},
         ),
         f"{name}_functional": (
-            dims3, slot["functional"],
+            dims3,
+            slot["functional"],
             {"units": units, "long_name": f"mean of {what} over the domain (or times)"},
         ),
         f"{name}_reference_functional": (
-            (), float(np.mean(ref[0])) if ref is not None else np.nan,
+            (),
+            float(np.mean(ref[0])) if ref is not None else np.nan,
             {"units": units, "long_name": f"mean of the reference {what}"},
         ),
-    }  # fmt: skip
+    }
 
 
 def _reference(
@@ -284,10 +306,12 @@ def _reference(
 ) -> tuple[RefValues, dict[str, str], str]:
     """The ensemble mean of the completed reference runs, per metric, and their units."""
     ref_jobs = [
-        j for j in jobs
-        if j.group == "reference" and j.label not in failed
+        j
+        for j in jobs
+        if j.group == "reference"
+        and j.label not in failed
         and (Path(j.out_dir) / FIELDS_FILE).is_file()
-    ]  # fmt: skip
+    ]
     if not ref_jobs:
         return {}, {}, "none: every reference run failed"
     values: dict[str, list[np.ndarray]] = {m.name: [] for m in campaign.metric}

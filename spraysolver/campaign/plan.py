@@ -134,8 +134,9 @@ def plan(args: argparse.Namespace) -> int:
         raise ConfigError(path, "", "missing; run `spraysolver campaign run` first")
     with xr.open_dataset(path) as ds:
         ds.load()
-    metrics = [n for n, v in ds.data_vars.items() if v.dims == ("rule", "nx", "seed")
-               and "norm" in v.attrs]  # fmt: skip
+    metrics = [
+        n for n, v in ds.data_vars.items() if v.dims == ("rule", "nx", "seed") and "norm" in v.attrs
+    ]
     metric = args.metric or metrics[0]
     if metric not in metrics:
         raise ConfigError(path, "--metric", f"must be one of {', '.join(metrics)} (got {metric!r})")
@@ -177,19 +178,26 @@ def plan(args: argparse.Namespace) -> int:
     print(f"plan for order p = {args.order:g}: {metric} spread {target:.4g} {units} at nx = {at}")
     if spread.alpha_fitted:
         band = f" +- {spread.alpha_se:.2g}" if np.isfinite(spread.alpha_se) else ""
-        print(f"spread model sigma^2 = C dx^alpha / ppc fitted on rule {rule}: C = {spread.C:.4g},"
-              f" alpha = {spread.alpha:.4g}{band} (1: parcels cross many cells relative to the"
-              " gas; 0: they move with it)")  # fmt: skip
+        print(
+            f"spread model sigma^2 = C dx^alpha / ppc fitted on rule {rule}: C = {spread.C:.4g},"
+            f" alpha = {spread.alpha:.4g}{band} (1: parcels cross many cells relative to the"
+            " gas; 0: they move with it)"
+        )
     else:
-        print(f"warning: rule {rule} has a measured spread at one level only; alpha = 1 assumed"
-              f" (the paper's transient regime), C = {spread.C:.4g}", file=sys.stderr)  # fmt: skip
+        print(
+            f"warning: rule {rule} has a measured spread at one level only; alpha = 1 assumed"
+            f" (the paper's transient regime), C = {spread.C:.4g}",
+            file=sys.stderr,
+        )
     contradiction = spread.outside_model()
     if contradiction is not None:
         print(f"warning: rule {rule}: {contradiction}", file=sys.stderr)
     t_step, t_cell, t_parcel = model.coefficients
-    print(f"cost per step = {t_step:.3g} s + {t_cell:.3g} s x cells + {t_parcel:.3g} s x parcels"
-          f" (fitted to {model.runs} runs), start-up {model.startup_s:.3g} s per run;"
-          f" steps = {k:.3g} x nx; parcels in flight = {occupancy[rule]:.3g} x N")  # fmt: skip
+    print(
+        f"cost per step = {t_step:.3g} s + {t_cell:.3g} s x cells + {t_parcel:.3g} s x parcels"
+        f" (fitted to {model.runs} runs), start-up {model.startup_s:.3g} s per run;"
+        f" steps = {k:.3g} x nx; parcels in flight = {occupancy[rule]:.3g} x N"
+    )
     print(f"{'nx':>8}{'spread':>12}{'ppc':>12}{'parcels':>14}{'steps':>10}{'s/run':>12}")
     total, undetermined = 0.0, []
     for nx in levels:
@@ -208,15 +216,23 @@ def plan(args: argparse.Namespace) -> int:
             undetermined.append((nx, guess))
         print(f"{nx:>8}{s:>12.4g}{n_ppc:>12.4g}{parcels:>14.4g}{steps:>10.0f}{figure:>12}")
     n_ref = spread.ppc(dx_at, target) * cells_per_nx * at**dim / sources
-    print(f'as a rule: rule = "power", exponent = {b:.4g}, n_ref = {n_ref:.4g}, '
-          f"nx_ref = {at}  (per source, {sources} source(s))")  # fmt: skip
-    print(f"estimated cost: {total:.3g} s of one core for {seeds} seed(s) per level"
-          f" ({total / 3600:.3g} core-hours)")  # fmt: skip
+    print(
+        f'as a rule: rule = "power", exponent = {b:.4g}, n_ref = {n_ref:.4g}, '
+        f"nx_ref = {at}  (per source, {sources} source(s))"
+    )
+    print(
+        f"estimated cost: {total:.3g} s of one core for {seeds} seed(s) per level"
+        f" ({total / 3600:.3g} core-hours)"
+    )
     for nx, guess in undetermined:
-        why = (f"{guess.unmeasured:.0%} of its work is of a kind the pilot did not measure"
-               if guess.unmeasured > cost.MAX_UNMEASURED
-               else f"relative standard error {guess.relative_error:.2g}")  # fmt: skip
-        print(f"warning: the pilot does not determine the cost of nx = {nx} ({why}); run a level"
-              " whose parcels and cells both matter to the time, then plan again",
-              file=sys.stderr)  # fmt: skip
+        why = (
+            f"{guess.unmeasured:.0%} of its work is of a kind the pilot did not measure"
+            if guess.unmeasured > cost.MAX_UNMEASURED
+            else f"relative standard error {guess.relative_error:.2g}"
+        )
+        print(
+            f"warning: the pilot does not determine the cost of nx = {nx} ({why}); run a level"
+            " whose parcels and cells both matter to the time, then plan again",
+            file=sys.stderr,
+        )
     return 0

@@ -61,8 +61,9 @@ class Schedule:
     ``threads`` is ``None`` for the automatic allotment within ``cores`` (``allot``), or the
     threads of every run. ``workers`` is the number of runs at a time."""
 
-    def __init__(self, planned: list[Planned], workers: int, cores: int,
-                 threads: int | None = None) -> None:  # fmt: skip
+    def __init__(
+        self, planned: list[Planned], workers: int, cores: int, threads: int | None = None
+    ) -> None:
         self.pending = sorted(planned, key=lambda p: -p.seconds)
         self.workers, self.cores, self.threads = max(1, workers), max(1, cores), threads
         self.budget = max(self.cores, self.workers)
@@ -107,8 +108,10 @@ class Schedule:
     def requeue(self, job: Job) -> None:
         """Put a run whose worker died back among the pending runs, in its place."""
         planned, _, _ = self.running.pop(job.label)
-        at = next((n for n, p in enumerate(self.pending) if p.seconds < planned.seconds),
-                  len(self.pending))  # fmt: skip
+        at = next(
+            (n for n, p in enumerate(self.pending) if p.seconds < planned.seconds),
+            len(self.pending),
+        )
         self.pending.insert(at, planned)
 
     def remaining(self, now: float) -> float:
@@ -120,8 +123,9 @@ class Schedule:
         """Estimated wall time until every run has finished (s)."""
         correction = self._measured / self._estimated if self._estimated > 0 else 1.0
         at_a_time = min(self.workers, self.cores)
-        longest = max((max(p.seconds - (now - t0), 0.0) for p, _, t0 in self.running.values()),
-                      default=0.0)  # fmt: skip
+        longest = max(
+            (max(p.seconds - (now - t0), 0.0) for p, _, t0 in self.running.values()), default=0.0
+        )
         return correction * max(self.remaining(now) / at_a_time, longest)
 
 

@@ -250,8 +250,9 @@ def _check_set_tables(raw: dict, path: Path) -> None:
     places = [("set", raw.get("set", {}))]
     rules = raw.get("rule", [])
     if isinstance(rules, list):
-        places += [(f"rule[{n}].set", r.get("set", {})) for n, r in enumerate(rules)
-                   if isinstance(r, dict)]  # fmt: skip
+        places += [
+            (f"rule[{n}].set", r.get("set", {})) for n, r in enumerate(rules) if isinstance(r, dict)
+        ]
     ref = raw.get("reference", {})
     if isinstance(ref, dict):
         places.append(("reference.set", ref.get("set", {})))
@@ -260,8 +261,15 @@ def _check_set_tables(raw: dict, path: Path) -> None:
             raise ConfigError(path, key, f"must be {SET_ALLOWED} (got {toml_value(value)})")
 
 
-def run_overrides(campaign: Campaign, rule: ParcelRule, nx: int, seed: int, dim: int,
-                  nx_base: int, ny_base: int | None) -> list[str]:  # fmt: skip
+def run_overrides(
+    campaign: Campaign,
+    rule: ParcelRule,
+    nx: int,
+    seed: int,
+    dim: int,
+    nx_base: int,
+    ny_base: int | None,
+) -> list[str]:
     """The ``--set`` strings of one run: campaign ``set``, the rule, the level and the seed.
 
     In 2D ``mesh.ny`` is the base case's ``ny`` scaled by ``nx / nx_base`` (rounded; the
@@ -285,44 +293,49 @@ def _check_consistency(campaign: Campaign, case_dir: Path) -> None:
     if runs > MAX_RUNS:
         key = "reference.seeds" if campaign.reference.seeds > MAX_RUNS // 2 else "seeds"
         raise ConfigError(
-            "", key,
+            "",
+            key,
             f"the campaign would hold {runs:.3g} runs; at most {MAX_RUNS} are allowed (each "
             "run needs at least about 130 kB of disk and 1 kB of the driver's memory, so "
             f"{MAX_RUNS} runs take 13 GB before any data)",
-        )  # fmt: skip
+        )
     if not NAME_PATTERN.fullmatch(campaign.reference.name):
         raise ConfigError(
-            "", "reference.name",
+            "",
+            "reference.name",
             "must be letters, digits, _ . - starting with a letter or digit (it names the "
             f"directory DIR/reference/<name>) (got {toml_value(campaign.reference.name)})",
-        )  # fmt: skip
+        )
     for table, items in (("rule", campaign.rule), ("metric", campaign.metric)):
         names = [item.name for item in items]
         for n, name in enumerate(names):
             if not NAME_PATTERN.fullmatch(name):
                 raise ConfigError(
-                    "", f"{table}[{n}].name",
+                    "",
+                    f"{table}[{n}].name",
                     f"must be letters, digits, _ . - starting with a letter or digit "
                     f"(got {toml_value(name)})",
-                )  # fmt: skip
+                )
             if name in names[:n]:
                 raise ConfigError("", f"{table}[{n}].name", f"{name!r} is used twice; be unique")
     for n, rule in enumerate(campaign.rule):
         own = rule.levels or levels
         if any(nx not in levels for nx in own) or own != sorted(set(own)):
             raise ConfigError(
-                "", f"rule[{n}].levels",
+                "",
+                f"rule[{n}].levels",
                 f"must be some of the campaign levels {toml_value(levels)}, increasing "
                 f"(got {toml_value(own)})",
-            )  # fmt: skip
+            )
     ref = campaign.reference
     for nx in levels:
         if ref.nx % nx:
             raise ConfigError(
-                "", "reference.nx",
+                "",
+                "reference.nx",
                 f"must be an integer multiple of every level for exact cell averaging "
                 f"({ref.nx} / {nx} = {ref.nx / nx:.6g})",
-            )  # fmt: skip
+            )
     rules = [(f"rule[{n}]", rule) for n, rule in enumerate(campaign.rule)]
     for key, rule in [*rules, ("reference", ref)]:
         check_rule_keys(rule, key, "rule")
@@ -363,10 +376,11 @@ def _check_metrics(campaign: Campaign, base: Any) -> None:
             k = round(metric.time / interval)
             if not (0 <= k * interval <= end and math.isclose(k * interval, metric.time)):
                 raise ConfigError(
-                    "", f"{key}.time",
+                    "",
+                    f"{key}.time",
                     f"must be an output time, a multiple of {interval:g} s up to "
                     f"{end:g} s (got {metric.time:g})",
-                )  # fmt: skip
+                )
 
 
 def _load(case_dir: Path, overrides: list[str], key: str) -> Any:

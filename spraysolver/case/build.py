@@ -83,9 +83,15 @@ def build(case: schema.Case) -> Built:
         spray = build_spray(case, fuel, grid, carrier, kinds)
         c = case.coupling
         coupler = Coupler(
-            gas, kinds, c.interpolation, c.deposition, c.bandwidth, c.bandwidth_unit,
-            c.splitting, c.two_way,
-        )  # fmt: skip
+            gas,
+            kinds,
+            c.interpolation,
+            c.deposition,
+            c.bandwidth,
+            c.bandwidth_unit,
+            c.splitting,
+            c.two_way,
+        )
     return Built(grid, mixture, carrier, gas, spray, coupler)
 
 
@@ -160,9 +166,11 @@ def build_spray(
         if inj.type == "volume":
             x, y = _region(inj, grid)
             where = {
-                "x_range": x, "y_range": y, "profile_x": build_profile(inj.profile_x),
+                "x_range": x,
+                "y_range": y,
+                "profile_x": build_profile(inj.profile_x),
                 "profile_y": build_profile(inj.profile_y),
-            }  # fmt: skip
+            }
         else:
             y_nozzle = inj.position[1] if dim == 2 else 0.5 * (grid.y0 + grid.y1)
             where = {"position": (inj.position[0], y_nozzle)}
@@ -183,7 +191,7 @@ def build_spray(
                 sampling=sampling,
                 dim=dim,
                 **where,
-            )  # fmt: skip
+            )
         )
     sides = boundary_codes(sides_from_gas(gas_kinds, cfg.walls), dim)
     codes = resolve_models(cfg.drag, cfg.heat, cfg.evaporation)
@@ -193,10 +201,18 @@ def build_spray(
         volume = (x[1] - x[0]) * ((y[1] - y[0]) if dim == 2 else 1.0)
         rho_l = fuel_density(fuel, cloud.T)
         initial_cloud = InitialCloud(
-            mass=cloud.loading * volume, size=build_size(cloud.size), rho_l=rho_l,
-            x_range=x, y_range=y, dim=dim, profile_x=build_profile(cloud.profile_x),
-            profile_y=build_profile(cloud.profile_y), u=cloud.u, v=cloud.v, T=cloud.T,
-        )  # fmt: skip
+            mass=cloud.loading * volume,
+            size=build_size(cloud.size),
+            rho_l=rho_l,
+            x_range=x,
+            y_range=y,
+            dim=dim,
+            profile_x=build_profile(cloud.profile_x),
+            profile_y=build_profile(cloud.profile_y),
+            u=cloud.u,
+            v=cloud.v,
+            T=cloud.T,
+        )
         spray.add(initial_cloud.sample(n, cloud_stream(case.seed, k), sampling))
     return spray
 

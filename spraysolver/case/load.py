@@ -111,9 +111,10 @@ def _check_nesting(table: object, source: str | os.PathLike) -> None:
         node, depth = stack.pop()
         if depth > MAX_NESTING:
             raise ConfigError(
-                source, "", f"tables or arrays nested {depth} levels deep; at most "
-                f"{MAX_NESTING} are allowed",
-            )  # fmt: skip
+                source,
+                "",
+                f"tables or arrays nested {depth} levels deep; at most {MAX_NESTING} are allowed",
+            )
         children = node.values() if isinstance(node, dict) else node
         stack.extend((child, depth + 1) for child in children if isinstance(child, dict | list))
 

@@ -140,10 +140,11 @@ def check_consistency(case: Case) -> None:
     if need > 0.5 * have:
         count = "mesh.nx" if mesh.dim == 1 else "mesh.nx * mesh.ny"
         raise ConfigError(
-            "", "mesh.nx",
+            "",
+            "mesh.nx",
             f"{count} = {cells:.3g} cells need about {need / 2**30:.3g} GiB, more than half of "
             f"this machine's {have / 2**30:.1f} GiB; use fewer cells",
-        )  # fmt: skip
+        )
     if case.time.dt is not None and case.time.cfl is not None:
         raise ConfigError("", "time.dt", "give time.cfl or time.dt, not both")
     _check_outputs(case)
@@ -178,11 +179,12 @@ def _check_outputs(case: Case) -> None:
     n = outputs_of(case)
     if n > MAX_OUTPUTS:
         raise ConfigError(
-            "", "output.interval",
+            "",
+            "output.interval",
             f"time.end / output.interval = {case.time.end:g} / {case.output_interval:g} s "
             f"gives {n:.3g} outputs; at most {MAX_OUTPUTS} are allowed (each output costs "
             "about 15 ms of I/O even on a tiny mesh); use a larger interval",
-        )  # fmt: skip
+        )
 
 
 def _check_boundaries(case: Case) -> None:
@@ -276,10 +278,11 @@ def _check_region(
         domain = getattr(case.mesh, axis)
         if extent is not None and not domain[0] <= extent[0] < extent[1] <= domain[1]:
             raise ConfigError(
-                "", f"{key}.{axis}",
+                "",
+                f"{key}.{axis}",
                 f"must be [{axis}0, {axis}1] with {axis}1 > {axis}0 inside the domain "
                 f"{_short(domain)} (got {_short(extent)})",
-            )  # fmt: skip
+            )
 
 
 def _check_spray(case: Case) -> None:
@@ -331,9 +334,10 @@ def _check_spray(case: Case) -> None:
         nozzle = injector.position or []
         if not all(lo <= c <= hi for c, (lo, hi) in zip(nozzle, inside, strict=False)):
             raise ConfigError(
-                "", f"{key}.position",
+                "",
+                f"{key}.position",
                 f"must lie inside the domain (got {_short(injector.position)})",
-            )  # fmt: skip
+            )
         if not any(c != 0.0 for c in injector.direction):
             raise ConfigError("", f"{key}.direction", "must not be zero")
         if injector.type != "cone" and "half_angle" in injector.model_fields_set:
@@ -355,20 +359,22 @@ def _check_spray(case: Case) -> None:
         parcels = rule.n_int(case.mesh.nx, dim)
     except (ValueError, OverflowError):
         raise ConfigError(
-            "", "parcels.n_ref",
+            "",
+            "parcels.n_ref",
             f"N(nx) = n_ref (nx / nx_ref)^(d + b) must be a finite number of parcels (got "
             f"n_ref = {rule.n_ref:g}, nx = {case.mesh.nx}, nx_ref = {rule.nx_ref}, "
             f"b = {rule.exponent_b(dim):g})",
-        ) from None  # fmt: skip
+        ) from None
     parcels *= len(spray.cloud) + len(spray.injector)
     need = parcels * BYTES_PER_PARCEL * 2
     have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     if need > 0.5 * have:
         raise ConfigError(
-            "", "parcels.n_ref",
+            "",
+            "parcels.n_ref",
             f"{parcels:.3g} parcels need about {need / 2**30:.3g} GiB, more than half of this "
             f"machine's {have / 2**30:.1f} GiB; use fewer parcels",
-        )  # fmt: skip
+        )
 
 
 def _check_parcels(case: Case) -> None:
@@ -409,9 +415,10 @@ def _check_params(case: Case, table: str) -> None:
                 if not given and param.default is None:
                     field = type(holder).model_fields[param.key]
                     raise ConfigError(
-                        "", f"{table}.{param.key}",
+                        "",
+                        f"{table}.{param.key}",
                         f"required when {table}.{key} = {names} ({allowed(field)}, {param.units})",
-                    )  # fmt: skip
+                    )
             elif given:
                 raise ConfigError(
                     "", f"{table}.{param.key}", f"only allowed when {table}.{key} = {names}"

@@ -119,10 +119,12 @@ class Output(_Strict):
         False, description="also write parcel snapshots to parcels.nc at every output"
     )
     checkpoint_every: int = Field(
-        1, ge=0, le=INT64_MAX,
+        1,
+        ge=0,
+        le=INT64_MAX,
         description="write checkpoint.npz after every this many outputs (0: only when "
         "interrupted); spraysolver run --resume continues from it",
-    )  # fmt: skip
+    )
 
 
 # --------------------------------------------------------------------------- spray

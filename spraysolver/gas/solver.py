@@ -105,10 +105,21 @@ class Gas:
         """One Runge-Kutta stage ``U <- a U0 + b (U + dt L(U))`` from the primitives ``W``
         of ``U``, the rows shared among the threads."""
         run_pieces(
-            self._stage, self.grid.ny, W, self.U, self._U0, self.source, a, b, dt,
-            self._geometry, self.thermo, self._fuel, self._carrier,
+            self._stage,
+            self.grid.ny,
+            W,
+            self.U,
+            self._U0,
+            self.source,
+            a,
+            b,
+            dt,
+            self._geometry,
+            self.thermo,
+            self._fuel,
+            self._carrier,
             tasks_per_thread=BANDS_PER_THREAD,
-        )  # fmt: skip
+        )
 
     def interior(self, array: np.ndarray) -> np.ndarray:
         """View of the interior cells of a ghosted ``(nvar, rows, cols)`` array."""

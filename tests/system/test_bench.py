@@ -23,10 +23,20 @@ from spraysolver.threads import usable_cores
 TINY = {"sizes": ((32, 32),), "steps": 2, "baseline_steps": 2, "repeats": 1}
 REQUIRED = {"workload", "value", "unit", "nx", "ny"}
 GAS_KEYS = REQUIRED | {
-    "baseline_value", "ratio", "steps", "baseline_steps", "warmup_s", "max_rel_diff",
-    "split_update_primitives", "split_stage", "split_copy", "split_other",
-    "cpu_model", "cpu_count", "numba_version",
-}  # fmt: skip
+    "baseline_value",
+    "ratio",
+    "steps",
+    "baseline_steps",
+    "warmup_s",
+    "max_rel_diff",
+    "split_update_primitives",
+    "split_stage",
+    "split_copy",
+    "split_other",
+    "cpu_model",
+    "cpu_count",
+    "numba_version",
+}
 
 
 @pytest.fixture

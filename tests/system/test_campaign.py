@@ -95,13 +95,13 @@ BAD = [
         edit(('rule = "power"\nexponent = 1.0\nn_ref = 64', 'rule = "power"\nn_ref = 64')),
         "rule[0].exponent",
         "required",
-    ),  # fmt: skip
+    ),
     (edit(('field = "Y_vapor"', 'field = "Y_vap"')), "metric[0].field", '"Y_vapor"'),
     (
         edit(('field = "Y_vapor"', 'field = "Y_vapor"\nseries = "liquid_mass"')),
         "metric[0]",
         "exactly one",
-    ),  # fmt: skip
+    ),
     (edit(('"time.end" = 1e-4', '"mesh.nx" = 8')), 'set."mesh.nx"', "set by the campaign"),
     (edit(('"time.end" = 1e-4', '"time.end" = -1.0')), "case", "time.end"),
     (edit(("seeds = 2\nset", "seeds = 0\nset")), "seeds", ">= 1"),
@@ -113,7 +113,7 @@ BAD = [
         edit(("n_ref = 64\nnx_ref = 16\n\n[[rule]]", "n_ref = 0\nnx_ref = 16\n\n[[rule]]")),
         "rule[0].n_ref",
         "> 0",
-    ),  # fmt: skip
+    ),
     ("levels = [16, \n", "levels", "not valid TOML"),
     (edit(('name = "ppc"', 'name = "ppc"\nlevels = [16, 64]')), "rule[1].levels", "some of"),
     (edit(('name = "ppc"', 'name = "ppc"\nlevels = [32, 16]')), "rule[1].levels", "increasing"),
@@ -121,7 +121,7 @@ BAD = [
         edit(('set = { "time.end" = 1e-4, "output.interval" = 5e-5 }', "set = 3")),
         "set",
         "a table of case keys",
-    ),  # fmt: skip
+    ),
     (
         edit(
             (
@@ -131,7 +131,7 @@ BAD = [
         ),
         "reference",
         "coupling.deposition",
-    ),  # fmt: skip
+    ),
 ]
 
 
@@ -198,8 +198,12 @@ def test_changed_campaign_reruns_only_what_changed(tmp_path):
     out = tmp_path / "out"
     run(write(tmp_path), out)
     before = _stamps(out)
-    changed = edit(('name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64',
-                    'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 32'))  # fmt: skip
+    changed = edit(
+        (
+            'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64',
+            'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 32',
+        )
+    )
     results = run(write(tmp_path, changed), out)
     rerun = {r.label for r in results if r.status == "completed"}
     assert rerun == {f"runs/ppc/nx{nx}/seed{s}" for nx in (16, 32) for s in (1, 2)}
@@ -253,9 +257,13 @@ def test_campaign_nc_layout_and_metrics(tmp_path):
 
 
 def test_failing_run_is_recorded_and_the_rest_completes(tmp_path, capsys):
-    text = edit(('name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64\nnx_ref = 16',
-                 'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64\nnx_ref = 16\n'
-                 'set = { "time.max_steps" = 3 }'))  # fmt: skip
+    text = edit(
+        (
+            'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64\nnx_ref = 16',
+            'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64\nnx_ref = 16\n'
+            'set = { "time.max_steps" = 3 }',
+        )
+    )
     path, out = write(tmp_path, text), tmp_path / "out"
     status = cli.main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"])
     captured = capsys.readouterr()
@@ -289,8 +297,9 @@ def test_report_and_plan_from_a_campaign(tmp_path, capsys):
     rows = [line.split() for line in lines if line.split() and line.split()[0].isdigit()]
     ppc = [float(r[2]) for r in rows]
     alpha = float(next(line for line in lines if "alpha =" in line).split("alpha = ")[1].split()[0])
-    exponent = float(next(line for line in lines if "exponent =" in line).split("exponent = ")[1]
-                      .split(",")[0])  # fmt: skip
+    exponent = float(
+        next(line for line in lines if "exponent =" in line).split("exponent = ")[1].split(",")[0]
+    )
     # sigma^2 = C dx^alpha / ppc at sigma ∝ dx^p: ppc ∝ dx^(alpha - 2p), so ppc grows by
     # 2^(2p - alpha) per halving of dx and the rule's exponent is b = 2p - alpha (exactly by the
     # model; the tolerances are the rounding of the 4 printed digits of ppc and alpha)
@@ -317,8 +326,10 @@ def test_jobs_layout(tmp_path):
 
 
 def test_a_rule_on_some_levels_only(tmp_path, capsys):
-    text = edit(("levels = [16, 32]", "levels = [16, 32, 64]"),
-                ('name = "ppc"', 'name = "ppc"\nlevels = [16, 32]'))  # fmt: skip
+    text = edit(
+        ("levels = [16, 32]", "levels = [16, 32, 64]"),
+        ('name = "ppc"', 'name = "ppc"\nlevels = [16, 32]'),
+    )
     out = tmp_path / "out"
     results = run(write(tmp_path, text), out)
     assert len(results) == 2 + 3 * 2 + 2 * 2 and all(r.status == "completed" for r in results)
@@ -332,8 +343,12 @@ def test_a_rule_on_some_levels_only(tmp_path, capsys):
 
 
 def test_nested_and_dotted_set_tables_are_the_same(tmp_path):
-    nested = edit(('set = { "time.end" = 1e-4, "output.interval" = 5e-5 }',
-                   "set = { time = { end = 1e-4 }, output.interval = 5e-5 }"))  # fmt: skip
+    nested = edit(
+        (
+            'set = { "time.end" = 1e-4, "output.interval" = 5e-5 }',
+            "set = { time = { end = 1e-4 }, output.interval = 5e-5 }",
+        )
+    )
     a, case_a = load_campaign(write(tmp_path))
     b, case_b = load_campaign(write(tmp_path, nested))
     assert jobs_of(a, case_a, tmp_path) == jobs_of(b, case_b, tmp_path)
@@ -346,8 +361,9 @@ def test_campaign_reference_is_generated_from_the_schema_and_its_example_is_vali
     assert committed == docs.generate(), "run python -m spraysolver.campaign.docs"
     example = committed.split("```toml\n")[1].split("```")[0]
     assert 'case = "../evaporating-cloud-1d"' in example
-    campaign, _ = load_campaign(write(tmp_path, example.replace("../evaporating-cloud-1d",
-                                                                str(CASE))))  # fmt: skip
+    campaign, _ = load_campaign(
+        write(tmp_path, example.replace("../evaporating-cloud-1d", str(CASE)))
+    )
     assert len(campaign.rule) == 4 and campaign.levels == [16, 32, 64, 128, 256]
 
 

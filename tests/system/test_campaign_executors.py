@@ -26,9 +26,10 @@ def test_dask_local_cluster_matches_the_in_process_executor(tmp_path):
     run(path, tmp_path / "one", workers=1)
     campaign, case_dir = load_campaign(path)
     run_campaign(campaign, case_dir, tmp_path / "dask", path.read_text(), 2, local_cluster=True)
-    with xr.open_dataset(tmp_path / "one" / "campaign.nc") as a, xr.open_dataset(
-        tmp_path / "dask" / "campaign.nc"
-    ) as b:
+    with (
+        xr.open_dataset(tmp_path / "one" / "campaign.nc") as a,
+        xr.open_dataset(tmp_path / "dask" / "campaign.nc") as b,
+    ):
         xr.testing.assert_identical(a.load(), b.load())
 
 
@@ -44,8 +45,18 @@ def _completed(out) -> int:
 
 def test_killed_campaign_process_resumes(tmp_path):
     path, out = write(tmp_path), tmp_path / "out"
-    cmd = [sys.executable, "-m", "spraysolver", "campaign", "run", str(path), "--out", str(out),
-           "--workers", "1"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "spraysolver",
+        "campaign",
+        "run",
+        str(path),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         while _completed(out) < 3 and proc.poll() is None:
@@ -55,6 +66,7 @@ def test_killed_campaign_process_resumes(tmp_path):
         proc.wait()
     # 3 of the 10 runs done when the kill comes: the campaign cannot have finished
     assert proc.returncode == -signal.SIGKILL
+
     def completed(label: str) -> bool:
         return json.loads((out / label / "run.json").read_text())["status"] == "completed"
 
@@ -129,7 +141,8 @@ def test_a_worker_killed_mid_run_is_retried_and_the_campaign_completes(tmp_path,
     with xr.open_dataset(out / "campaign.nc") as ds:
         assert bool(ds["completed"].all())
     run(path, tmp_path / "one", workers=1)  # and the results are those of a quiet campaign
-    with xr.open_dataset(tmp_path / "one" / "campaign.nc") as a, xr.open_dataset(
-        out / "campaign.nc"
-    ) as b:
+    with (
+        xr.open_dataset(tmp_path / "one" / "campaign.nc") as a,
+        xr.open_dataset(out / "campaign.nc") as b,
+    ):
         xr.testing.assert_identical(a.load(), b.load())

@@ -28,8 +28,9 @@ def test_cost_order_gives_the_campaign_nc_of_file_order_byte_for_byte(tmp_path, 
     run(path, tmp_path / "cost", report=lambda r, *_: cost_order.append(r.label))
     with monkeypatch.context() as m:  # every run estimated alike: they start in file order
         plan = runner.plan_runs
-        m.setattr(runner, "plan_runs", lambda jobs, out: [Planned(p.job, 1.0)
-                                                          for p in plan(jobs, out)])  # fmt: skip
+        m.setattr(
+            runner, "plan_runs", lambda jobs, out: [Planned(p.job, 1.0) for p in plan(jobs, out)]
+        )
         run(path, tmp_path / "file", report=lambda r, *_: file_order.append(r.label))
     assert file_order != cost_order and sorted(file_order) == sorted(cost_order)
     assert cost_order[2].startswith("runs/b1/nx32")  # after the references, a 32-cell run

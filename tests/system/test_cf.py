@@ -57,7 +57,10 @@ def test_fields_nc_cf_attributes(runs):
             t = ds["time"]
             assert t.dtype == np.float64  # seconds, not decoded into datetimes
             assert {k: t.attrs[k] for k in ("units", "standard_name", "axis")} == {
-                "units": "s", "standard_name": "time", "axis": "T"}  # fmt: skip
+                "units": "s",
+                "standard_name": "time",
+                "axis": "T",
+            }
             assert ds.x.attrs["standard_name"] == "projection_x_coordinate"
             # cf_xarray finds the axes and the time coordinate, and x/y are not taken for
             # longitude/latitude
@@ -96,13 +99,24 @@ def checker() -> str:
     return path
 
 
-@pytest.mark.parametrize("name", ["1d/fields.nc", "2d/fields.nc", "spray/fields.nc",
-                                  "spray/parcels.nc"])  # fmt: skip
+@pytest.mark.parametrize(
+    "name", ["1d/fields.nc", "2d/fields.nc", "spray/fields.nc", "spray/parcels.nc"]
+)
 def test_compliance_checker_reports_only_the_time_reference(runs, name):
     done = subprocess.run(
-        [checker(), "--test=cf:1.8", "-f", "json", "-o", "-", str(runs[name.split("/")[0]] /
-         name.split("/")[1])], capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        [
+            checker(),
+            "--test=cf:1.8",
+            "-f",
+            "json",
+            "-o",
+            "-",
+            str(runs[name.split("/")[0]] / name.split("/")[1]),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     report = json.loads(done.stdout)["cf:1.8"]
     errors = [m for item in report["high_priorities"] for m in item["msgs"]]
     warnings = [m for item in report["medium_priorities"] for m in item["msgs"]]

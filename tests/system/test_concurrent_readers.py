@@ -58,8 +58,18 @@ print(json.dumps({"seen": seen, "errors": errors}))
 
 
 def run_cli(case_dir, out, *extra: str) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "spraysolver", "run", str(case_dir), "--out", str(out),
-               "--quiet", *[a for s in SETS for a in ("--set", s)], *extra]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "spraysolver",
+        "run",
+        str(case_dir),
+        "--out",
+        str(out),
+        "--quiet",
+        *[a for s in SETS for a in ("--set", s)],
+        *extra,
+    ]
     return subprocess.run(command, capture_output=True, text=True, timeout=600)
 
 
@@ -70,10 +80,14 @@ def test_readers_in_other_processes_never_break_the_run_nor_see_partial_records(
 
     out, done = tmp_path / "read", tmp_path / "done"
     readers = [
-        subprocess.Popen([sys.executable, "-c", code, str(out / "fields.nc"), str(done)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        subprocess.Popen(
+            [sys.executable, "-c", code, str(out / "fields.nc"), str(done)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         for code in (HOLDER, POLLER, POLLER)
-    ]  # fmt: skip
+    ]
     try:
         result = run_cli(case, out)
         time.sleep(0.7)  # the pollers read the finished file at least once more

@@ -45,8 +45,18 @@ def run_with_file_size_limit(out: Path, limit: int, *extra: str) -> subprocess.C
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    command = [sys.executable, "-m", "spraysolver", "run", str(CASE), "--out", str(out),
-               "--quiet", *SMALL, *extra]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "spraysolver",
+        "run",
+        str(CASE),
+        "--out",
+        str(out),
+        "--quiet",
+        *SMALL,
+        *extra,
+    ]
     return subprocess.run(
         command, capture_output=True, text=True, preexec_fn=limit_files, timeout=600
     )
@@ -72,8 +82,22 @@ def test_overwrite_replaces_the_whole_previous_run(tmp_path):
     assert main(["run", str(CASE), "--out", str(tmp_path), "--quiet", *SMALL, *parcels]) == 0
     assert (tmp_path / "parcels.nc").exists()
     # a second run without parcel snapshots: the old parcels.nc must not survive beside it
-    assert main(["run", str(CASE), "--out", str(tmp_path), "--quiet", "--overwrite",
-                 *SMALL, "--set", "seed=9"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "run",
+                str(CASE),
+                "--out",
+                str(tmp_path),
+                "--quiet",
+                "--overwrite",
+                *SMALL,
+                "--set",
+                "seed=9",
+            ]
+        )
+        == 0
+    )
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["checkpoint.npz", "fields.nc", "run.json"]
     with xr.open_dataset(tmp_path / "fields.nc") as ds:

@@ -100,17 +100,30 @@ def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
     dependencies come from this environment (a .pth line, no network), and run
     ``campaign report`` and ``bench startup`` from a directory without the source tree."""
     src = tmp_path / "src"
-    files = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True,
-                           check=True).stdout.split()  # fmt: skip
+    files = subprocess.run(
+        ["git", "ls-files"], cwd=REPO, capture_output=True, text=True, check=True
+    ).stdout.split()
     for name in files:
         if (REPO / name).is_file():
             (src / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(REPO / name, src / name)
     dist = tmp_path / "dist"
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-         "-w", str(dist), str(src)], check=True, timeout=600,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(dist),
+            str(src),
+        ],
+        check=True,
+        timeout=600,
+    )
     wheel = next(dist.glob("spraysolver-*.whl"))
     env = tmp_path / "env"
     venv.create(env, with_pip=False)
@@ -118,16 +131,31 @@ def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
     (_site_packages(env) / "deps.pth").write_text("\n".join(deps) + "\n")
     python = env / "bin" / "python"
     subprocess.run(
-        [sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "-q",
-         str(wheel)], check=True, timeout=600,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "--python",
+            str(python),
+            "install",
+            "--no-deps",
+            "-q",
+            str(wheel),
+        ],
+        check=True,
+        timeout=600,
+    )
     work = tmp_path / "work"  # no source tree here or above
     work.mkdir()
     clean = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     where = subprocess.run(
         [python, "-c", "import spraysolver; print(spraysolver.__file__)"],
-        cwd=work, env=clean, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        cwd=work,
+        env=clean,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert where.stdout.startswith(str(env)), where.stdout
 
     # a tiny campaign, run with this environment, then reported by the wheel
@@ -144,15 +172,23 @@ def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
     subprocess.run(cli, check=True, timeout=1200, capture_output=True)
     report = subprocess.run(
         [env / "bin" / "spraysolver", "campaign", "report", str(out)],
-        cwd=work, env=clean, capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        cwd=work,
+        env=clean,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert report.returncode == 0, report.stderr
     assert "b0" in report.stdout and (out / "convergence.nc").is_file()
 
     startup = subprocess.run(
         [env / "bin" / "spraysolver", "bench", "startup", "--json"],
-        cwd=work, env=clean, capture_output=True, text=True, timeout=1200,
-    )  # fmt: skip
+        cwd=work,
+        env=clean,
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
     assert startup.returncode == 0, startup.stderr
     record = json.loads(startup.stdout.splitlines()[-1])
     assert record["workload"] == "startup" and record["value"] > 0 and "unavailable" not in record

@@ -113,8 +113,12 @@ def test_plot_function_options(runs, tmp_path):
     assert set(changes) == {"total_mass"}
     assert changes["total_mass"][0] == 0 and changes["total_mass"].max() < 1e-12
     with xr.open_dataset(runs["wave"]) as ds:  # periodic: every total is balanced
-        assert set(module.conserved_changes(ds)) == {"total_mass", "momentum_x", "momentum_y",
-                                                     "total_energy"}  # fmt: skip
+        assert set(module.conserved_changes(ds)) == {
+            "total_mass",
+            "momentum_x",
+            "momentum_y",
+            "total_energy",
+        }
 
 
 @pytest.mark.parametrize(
@@ -164,12 +168,14 @@ def test_conservation_panel_balances_injected_and_outflow_mass():
     total = 2.0 + injected - outflow  # what a lossless run with these exchanges holds
     ds = xr.Dataset(
         {
-            "total_mass": ("time", total), "injected_mass": ("time", injected),
-            "outflow_mass": ("time", outflow), "momentum_x": ("time", 3.0 * t),
+            "total_mass": ("time", total),
+            "injected_mass": ("time", injected),
+            "outflow_mass": ("time", outflow),
+            "momentum_x": ("time", 3.0 * t),
             "total_energy": ("time", 5.0 + t),
         },
         coords={"time": t},
-    )  # fmt: skip
+    )
     changes = module.conserved_changes(ds)
     assert set(changes) == {"total_mass"}
     # round-off of the sums only: 4 terms of size ~2, eps ~ 2.2e-16

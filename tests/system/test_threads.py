@@ -33,10 +33,24 @@ def run(case: str, out: Path, threads: int, *overrides: str) -> Path:
     env = {**os.environ, "NUMBA_NUM_THREADS": "3"}
     sets = [arg for o in overrides for arg in ("--set", o)]
     subprocess.run(
-        [sys.executable, "-m", "spraysolver", "run", str(CASES / case), "--out", str(out),
-         "--threads", str(threads), "--quiet", *sets],
-        check=True, env=env, capture_output=True, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "spraysolver",
+            "run",
+            str(CASES / case),
+            "--out",
+            str(out),
+            "--threads",
+            str(threads),
+            "--quiet",
+            *sets,
+        ],
+        check=True,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     record = json.loads((out / "run.json").read_text())
     assert record["threads"] == threads
     return out
@@ -70,10 +84,21 @@ def test_threads_beyond_the_pool_are_one_line(tmp_path):
     env = {**os.environ, "NUMBA_NUM_THREADS": "2"}
     out = tmp_path / "out"
     proc = subprocess.run(
-        [sys.executable, "-m", "spraysolver", "run", str(CASES / "sod-shock-tube"),
-         "--out", str(out), "--threads", "3"],
-        env=env, capture_output=True, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "spraysolver",
+            "run",
+            str(CASES / "sod-shock-tube"),
+            "--out",
+            str(out),
+            "--threads",
+            "3",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "NUMBA_NUM_THREADS" in proc.stderr
     assert not out.exists()

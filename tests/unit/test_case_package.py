@@ -35,8 +35,10 @@ print(code, loaded, kernels)
 def test_validate_loads_no_numba_and_no_kernel(case):
     out = subprocess.run(
         [sys.executable, "-c", NO_NUMBA, str(CASES / case)],
-        capture_output=True, text=True, check=True,
-    ).stdout.splitlines()[-1]  # fmt: skip
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()[-1]
     assert out == "0 [] []"
 
 
@@ -84,11 +86,11 @@ def test_a_parameter_is_given_exactly_when_its_model_is_chosen():
         'case.toml: coupling.bandwidth: only allowed when coupling.deposition = "epanechnikov"'
     )
     assert _refusal(coupling={"bandwidth_unit": "m"}) == (
-        'case.toml: coupling.bandwidth_unit: only allowed when coupling.deposition = '
-        '"epanechnikov"'
+        'case.toml: coupling.bandwidth_unit: only allowed when coupling.deposition = "epanechnikov"'
     )
-    case = validate_case({**BASE, "spray": {**BASE["spray"], "evaporation": "d2-law",
-                                            "d2_rate": 1e-8}}, "case.toml")  # fmt: skip
+    case = validate_case(
+        {**BASE, "spray": {**BASE["spray"], "evaporation": "d2-law", "d2_rate": 1e-8}}, "case.toml"
+    )
     assert case.spray.model_params() == {"d2_rate": 1e-8}
     assert "d2_rate = 1e-08" in case.to_toml()
     assert "bandwidth" not in case.to_toml()

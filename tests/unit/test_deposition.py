@@ -129,10 +129,16 @@ def boundary_positions(grid: Grid, rng: np.random.Generator, reach: float, n: in
     positions exactly on every face and edge (``dx``, ``dy`` are powers of two)."""
     lx, ly = grid.x1 - grid.x0, grid.y1 - grid.y0
     rx, ry = min(reach * grid.dx, lx), min(reach * grid.dy, ly)
-    xs = [rng.uniform(grid.x0, grid.x1, n), grid.x0 + rng.uniform(0, rx, n),
-          grid.x1 - rng.uniform(0, rx, n)]  # fmt: skip
-    ys = [rng.uniform(grid.y0, grid.y1, n), grid.y0 + rng.uniform(0, ry, n),
-          grid.y1 - rng.uniform(0, ry, n)]  # fmt: skip
+    xs = [
+        rng.uniform(grid.x0, grid.x1, n),
+        grid.x0 + rng.uniform(0, rx, n),
+        grid.x1 - rng.uniform(0, rx, n),
+    ]
+    ys = [
+        rng.uniform(grid.y0, grid.y1, n),
+        grid.y0 + rng.uniform(0, ry, n),
+        grid.y1 - rng.uniform(0, ry, n),
+    ]
     px = [x[rng.permutation(n)] for x, _ in itertools.product(xs, ys)]
     py = [y for _, y in itertools.product(xs, ys)]
     FX, FY = np.meshgrid(grid.x_edges, grid.y_edges)
@@ -184,8 +190,12 @@ def test_weights_are_exact_cell_integrals_of_the_cloud(kind):
         w = deposit_on(grid, 1.0, np.array([x]), kind=kind)[grid.interior][0]
         s = x / grid.dx
         kinks = [-1.5, -1, -0.5, 0, 0.5, 1, 1.5]
-        exact = [integrate.quad(lambda u: cloud_density(kind, u), k - s, k + 1 - s,
-                                points=kinks, epsabs=1e-15)[0] for k in range(grid.nx)]  # fmt: skip
+        exact = [
+            integrate.quad(
+                lambda u: cloud_density(kind, u), k - s, k + 1 - s, points=kinks, epsabs=1e-15
+            )[0]
+            for k in range(grid.nx)
+        ]
         np.testing.assert_allclose(w, exact, rtol=0, atol=1e-13)
 
 
@@ -230,8 +240,12 @@ def test_first_moment_away_from_boundaries(dim, kind):
     grid = Grid(dim, 32, 32 if dim == 2 else 1, 0.0, 2.0, 0.0, 2.0)
     rng = np.random.default_rng(13)
     X, Y = np.meshgrid(grid.x_centres, grid.y_centres)
-    bound = {"linear": 1e-12, "quadratic": 1e-12, "nearest": 0.5 + 1e-12,
-             "epanechnikov": epanechnikov_shift_bound(H_CELLS)}[kind]  # fmt: skip
+    bound = {
+        "linear": 1e-12,
+        "quadratic": 1e-12,
+        "nearest": 0.5 + 1e-12,
+        "epanechnikov": epanechnikov_shift_bound(H_CELLS),
+    }[kind]
     worst = 0.0
     for x, y in rng.uniform(0.5, 1.5, (200, 2)):
         w = deposit_on(grid, 1.0, np.array([x]), np.array([y]), kind)[grid.interior]
@@ -306,8 +320,10 @@ def test_single_step_nearest_node_error_has_an_optimum_mesh(cosine_samples):
     nx_fit = (4.0 * A * N_PARCELS / B) ** 0.2
     nx_argmin = nxs[np.argmin(mse)]
     exponent = np.polyfit(np.log(dx), np.log(var), 1)[0]
-    print(f"\nnx* theory {nx_theory:.1f}, argmin {nx_argmin}, fit {nx_fit:.1f} (A {A:.1f} vs "
-          f"{A_theory:.1f}, B {B:.3f}); variance exponent {exponent:.3f}")  # fmt: skip
+    print(
+        f"\nnx* theory {nx_theory:.1f}, argmin {nx_argmin}, fit {nx_fit:.1f} (A {A:.1f} vs "
+        f"{A_theory:.1f}, B {B:.3f}); variance exponent {exponent:.3f}"
+    )
     assert np.argmin(mse) not in (0, len(nxs) - 1)  # decrease, then rise
     assert 0.5 < nx_fit / nx_theory < 2.0 and 0.5 < nx_argmin / nx_theory < 2.0
     assert abs(A / A_theory - 1.0) < 0.2 and abs(B - 1.0) < 0.1
@@ -336,8 +352,11 @@ def test_smoother_kernels_trade_bias_for_variance(cosine_samples):
             kernel_ft = cloud_transform(kind, t)[0] * np.sinc(t[0] / (2 * np.pi))
             bias_theory = AMPLITUDE * abs(kernel_ft - 1.0) / np.sqrt(2.0)
             var_theory = ((point_kernel_l2(kind) * f / grid.dx - f**2) / N_PARCELS).mean()
-            print(f"\nnx {nx} {kind:13s} bias {bias:.3e} (theory {bias_theory:.3e}) variance "
-                  f"{var.mean():.3e} (theory {var_theory:.3e})", end="")  # fmt: skip
+            print(
+                f"\nnx {nx} {kind:13s} bias {bias:.3e} (theory {bias_theory:.3e}) variance "
+                f"{var.mean():.3e} (theory {var_theory:.3e})",
+                end="",
+            )
             assert abs(var.mean() / var_theory - 1.0) < 0.08
             if nx == 32:  # at nx = 128 the nearest bias is below the noise of 64 seeds
                 assert abs(bias / bias_theory - 1.0) < 0.1
@@ -372,8 +391,12 @@ def exact_momentum_source(grid: Grid) -> np.ndarray:
     w = W1
 
     def G(x):
-        return (-U0 * np.cos(w * x) / w - U0 / 4 * np.cos(2 * w * x) / (2 * w) - V_MEAN * x
-                - V_MEAN / 2 * np.sin(w * x) / w)  # fmt: skip
+        return (
+            -U0 * np.cos(w * x) / w
+            - U0 / 4 * np.cos(2 * w * x) / (2 * w)
+            - V_MEAN * x
+            - V_MEAN / 2 * np.sin(w * x) / w
+        )
 
     e = grid.x_edges
     return C_EXCHANGE * (G(e[1:]) - G(e[:-1])) / grid.dx
@@ -393,8 +416,10 @@ def garg_exchange(grid: Grid, x, v, interpolation: str, weight) -> np.ndarray:
 
 def garg_deposits(grid: Grid, exchange: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
     """Per kind, the deposited momentum source density (N m-3) on the cells of ``grid``."""
-    return {kind: deposit_on(grid, exchange, x, kind=kind)[grid.interior][0] / grid.dx
-            for kind in GARG_KINDS}  # fmt: skip
+    return {
+        kind: deposit_on(grid, exchange, x, kind=kind)[grid.interior][0] / grid.dx
+        for kind in GARG_KINDS
+    }
 
 
 def garg_ensemble(seeds: int, n: int, entropy: int = 2007) -> dict[tuple, np.ndarray]:
@@ -503,15 +528,21 @@ def check_garg(ensemble, interpolation: str, raw_halvings: tuple[int, ...]) -> N
         ratio_n = quarter / ensemble[interpolation, kind, nx_q].var(axis=0, ddof=1).mean()
         p_expected = [np.log2(expected[kind, nx] / expected[kind, 2 * nx]) for nx in (8, 16, 32)]
         p_observed = [np.log2(observed[kind, nx] / observed[kind, 2 * nx]) for nx in (8, 16)]
-        print(f"\n{interpolation:6s} {kind:13s} bias/scale expected nx 8..64 "
-              + " ".join(f"{expected[kind, nx]:.2e}" for nx in (8, 16, 32, 64))
-              + " (orders " + " ".join(f"{p:.3f}" for p in p_expected) + "); observed nx 8..32 "
-              + " ".join(f"{observed[kind, nx]:.2e}" for nx in GARG_NX)
-              + " (orders " + " ".join(f"{p:.2f}" for p in p_observed) + "); amplitude "
-              + " ".join(f"{a:.3f}+-{e:.3f}" for a, e in (alpha[kind, nx] for nx in GARG_NX))
-              + f"; theory deviation nx 64 {deviation[kind]:.1e}; variance nx {nx_q} "
-              + f"{variance[kind, nx_q]:.2e}, x{ratio_n:.2f} for N/4",
-              end="")  # fmt: skip
+        print(
+            f"\n{interpolation:6s} {kind:13s} bias/scale expected nx 8..64 "
+            + " ".join(f"{expected[kind, nx]:.2e}" for nx in (8, 16, 32, 64))
+            + " (orders "
+            + " ".join(f"{p:.3f}" for p in p_expected)
+            + "); observed nx 8..32 "
+            + " ".join(f"{observed[kind, nx]:.2e}" for nx in GARG_NX)
+            + " (orders "
+            + " ".join(f"{p:.2f}" for p in p_observed)
+            + "); amplitude "
+            + " ".join(f"{a:.3f}+-{e:.3f}" for a, e in (alpha[kind, nx] for nx in GARG_NX))
+            + f"; theory deviation nx 64 {deviation[kind]:.1e}; variance nx {nx_q} "
+            + f"{variance[kind, nx_q]:.2e}, x{ratio_n:.2f} for N/4",
+            end="",
+        )
         # The expectation (no noise) is second order. The relative O(dx^2) rest of the bias
         # moves the order by an amount that shrinks 4x per halving: measured 1.81..1.98 from
         # nx 8, 1.95..2.00 from 16, 1.987..1.999 from 32. A first-order part gives ~1 (checked
@@ -624,8 +655,10 @@ def test_single_step_in_2d_optimum_mesh_and_variance_like_one_over_n_dx_squared(
     nx_fit = (2.0 * A * n / B) ** (1.0 / 6.0)
     nx_argmin = nxs[np.argmin(mse)]
     exponent = np.polyfit(np.log(dx), np.log(var), 1)[0]
-    print(f"\n2D: nx* theory {nx_theory:.1f}, argmin {nx_argmin}, fit {nx_fit:.1f} (A {A:.2f} vs"
-          f" {A_theory:.2f}, B {B:.3f}); variance exponent {exponent:.3f}")  # fmt: skip
+    print(
+        f"\n2D: nx* theory {nx_theory:.1f}, argmin {nx_argmin}, fit {nx_fit:.1f} (A {A:.2f} vs"
+        f" {A_theory:.2f}, B {B:.3f}); variance exponent {exponent:.3f}"
+    )
     assert np.argmin(mse) not in (0, len(nxs) - 1)
     assert 0.5 < nx_fit / nx_theory < 2.0 and 0.5 < nx_argmin / nx_theory < 2.0
     assert abs(exponent + 2.0) < 0.15

@@ -66,10 +66,13 @@ def film_mixture(Tf, Yf, fuel):
     x_v = (Yf / W[0]) / (Yf / W[0] + (1.0 - Yf) / W[1])
     x = (x_v, 1.0 - x_v)
     phi = [
-        [(1 + (mus[i] / mus[j]) ** 0.5 * (W[j] / W[i]) ** 0.25) ** 2
-         / (8 * (1 + W[i] / W[j])) ** 0.5 for j in range(2)]
+        [
+            (1 + (mus[i] / mus[j]) ** 0.5 * (W[j] / W[i]) ** 0.25) ** 2
+            / (8 * (1 + W[i] / W[j])) ** 0.5
+            for j in range(2)
+        ]
         for i in range(2)
-    ]  # fmt: skip
+    ]
     den = [sum(x[j] * phi[i][j] for j in range(2)) for i in range(2)]
     mu = sum(x[i] * mus[i] / den[i] for i in range(2))
     k = sum(x[i] * ks[i] / den[i] for i in range(2))
@@ -194,9 +197,15 @@ MODELS_AS = ("schiller-naumann", "ranz-marshall", "abramzon-sirignano")
 def _reference(fuel, d0, T0, u0, g, times):
     m0 = droplet_mass(d0, T0, fuel.params)
     sol = solve_ivp(
-        as_rhs, (0.0, times[-1]), [u0, m0, T0], method="Radau", rtol=1e-10,
-        atol=[1e-12, 1e-14 * m0, 1e-10], t_eval=times, args=(fuel, g),
-    )  # fmt: skip
+        as_rhs,
+        (0.0, times[-1]),
+        [u0, m0, T0],
+        method="Radau",
+        rtol=1e-10,
+        atol=[1e-12, 1e-14 * m0, 1e-10],
+        t_eval=times,
+        args=(fuel, g),
+    )
     u, m, T = sol.y
     d = (6.0 * m / (math.pi * np.array([fl.liquid_density(x, fuel.params) for x in T]))) ** (1 / 3)
     return u, d, T
@@ -336,9 +345,17 @@ def test_the_droplet_pass_is_vectorised_without_libm_calls():
     fresh = numba.njit(error_model="numpy")(droplet_pass.py_func)
     n = 16
     state = tuple(np.full(n, x) for x in (5.0, 0.0, 30e-6, 300.0))
-    fresh(state, np.ones(n), tuple(gas(n=n)), 1e-5, FUELS["n-heptane"].params, CARRIER,
-          droplet_parameters({}), *resolve_models("schiller-naumann", "ranz-marshall", "spalding"),
-          np.zeros((5, n)))  # fmt: skip
+    fresh(
+        state,
+        np.ones(n),
+        tuple(gas(n=n)),
+        1e-5,
+        FUELS["n-heptane"].params,
+        CARRIER,
+        droplet_parameters({}),
+        *resolve_models("schiller-naumann", "ranz-marshall", "spalding"),
+        np.zeros((5, n)),
+    )
     asm = fresh.inspect_asm(fresh.signatures[0])
     assert re.search(r"\bv?divpd\s", asm)
     assert not re.search(r"\$(exp|expm1|log|log1p|pow|cbrt)(@PLT)?\b", asm)

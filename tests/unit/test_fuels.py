@@ -126,10 +126,18 @@ def test_custom_fuel_from_dict_round_trip_and_validation():
     fuel = FUELS["n-decane"]
     assert Fuel.from_dict(fuel.to_dict()) == fuel
     raw = dict(
-        name="my-fuel", molar_mass=0.1, T_boil=400.0, T_crit=600.0, latent_heat=3e5,
-        density=700.0, cp_liquid=2000.0, cp_vapour=1800.0, diffusion_volume=150.0,
-        vapour_viscosity=8e-6, vapour_conductivity=0.02,
-    )  # fmt: skip
+        name="my-fuel",
+        molar_mass=0.1,
+        T_boil=400.0,
+        T_crit=600.0,
+        latent_heat=3e5,
+        density=700.0,
+        cp_liquid=2000.0,
+        cp_vapour=1800.0,
+        diffusion_volume=150.0,
+        vapour_viscosity=8e-6,
+        vapour_conductivity=0.02,
+    )
     custom = Fuel.from_dict(raw)
     p = custom.params
     assert fl.liquid_density(350.0, p) == 700.0
@@ -152,10 +160,18 @@ def test_custom_fuel_from_dict_round_trip_and_validation():
 
 
 CUSTOM = dict(
-    name="my-fuel", molar_mass=0.1, T_boil=400.0, T_crit=600.0, latent_heat=3e5,
-    density=(60.0, 0.26, 600.0, 0.28), cp_liquid=2000.0, cp_vapour=1800.0,
-    diffusion_volume=150.0, vapour_viscosity=8e-6, vapour_conductivity=0.02,
-)  # fmt: skip
+    name="my-fuel",
+    molar_mass=0.1,
+    T_boil=400.0,
+    T_crit=600.0,
+    latent_heat=3e5,
+    density=(60.0, 0.26, 600.0, 0.28),
+    cp_liquid=2000.0,
+    cp_vapour=1800.0,
+    diffusion_volume=150.0,
+    vapour_viscosity=8e-6,
+    vapour_conductivity=0.02,
+)
 """A DIPPR-105 fuel without Antoine coefficients (Clausius-Clapeyron)."""
 
 
@@ -249,11 +265,17 @@ def test_film_properties_are_the_textbook_mixture_rules(name):
     for T, Y in ((320.0, 0.0), (420.0, 0.35), (600.0, 0.8), (700.0, 1.0)):
         mu_v = dippr_102(T, fuel.vapour_viscosity)
         k_v = dippr_102(T, fuel.vapour_conductivity)
-        mu_c = AIR.mu_ref * (T / AIR.T_mu_ref) ** 1.5 * (AIR.T_mu_ref + AIR.sutherland) / (
-            T + AIR.sutherland
+        mu_c = (
+            AIR.mu_ref
+            * (T / AIR.T_mu_ref) ** 1.5
+            * (AIR.T_mu_ref + AIR.sutherland)
+            / (T + AIR.sutherland)
         )
-        k_c = AIR.k_ref * (T / AIR.T_k_ref) ** 1.5 * (AIR.T_k_ref + AIR.sutherland_k) / (
-            T + AIR.sutherland_k
+        k_c = (
+            AIR.k_ref
+            * (T / AIR.T_k_ref) ** 1.5
+            * (AIR.T_k_ref + AIR.sutherland_k)
+            / (T + AIR.sutherland_k)
         )
         x_v = (Y / W[0]) / (Y / W[0] + (1 - Y) / W[1])
         x = (x_v, 1 - x_v)

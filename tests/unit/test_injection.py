@@ -177,8 +177,9 @@ def test_jittered_strata_hold_one_point_each():
     widths = np.diff(rows)
     assert rows[0] == 0 and rows[-1] == n and widths.size == round(math.sqrt(n * aspect))
     assert widths.max() - widths.min() == 1  # 1003 strata in 26 rows of 38 or 39
-    pts = UnitSampler("stratified", 3, spray_stream(2, 1, 0), total=n, positions=2,
-                      aspect=aspect).draw(n)  # fmt: skip
+    pts = UnitSampler(
+        "stratified", 3, spray_stream(2, 1, 0), total=n, positions=2, aspect=aspect
+    ).draw(n)
     row = np.searchsorted(rows / n, pts[:, 1], side="right") - 1  # c_r / N <= u_1 < c_r+1 / N
     stratum = rows[row] + np.floor(pts[:, 0] * widths[row]).astype(np.int64)
     assert np.array_equal(np.sort(stratum), np.arange(n))
@@ -215,8 +216,16 @@ def _cell_mass_error(sampling: str, ppc: int, nx: int, seeds: int) -> float:
     evaporating-cloud-2d cloud at t = 0 (its profiles, nearest-cell deposition) against the
     exact cell mass from the profile CDFs, on an ``nx^2`` mesh."""
     px, py = FourierProfile(1.0, cos=(0.5,)), FourierProfile(1.0, sin=(0.5,))
-    cloud = InitialCloud(mass=1.0, size=Monodisperse(40e-6), rho_l=RHO_L, x_range=(0, 1),
-                         y_range=(0, 1), dim=2, profile_x=px, profile_y=py)  # fmt: skip
+    cloud = InitialCloud(
+        mass=1.0,
+        size=Monodisperse(40e-6),
+        rho_l=RHO_L,
+        x_range=(0, 1),
+        y_range=(0, 1),
+        dim=2,
+        profile_x=px,
+        profile_y=py,
+    )
     edges = np.linspace(0.0, 1.0, nx + 1)
     exact = np.outer(np.diff(px.cdf(edges)), np.diff(py.cdf(edges)))
     n = ppc * nx * nx
@@ -238,8 +247,10 @@ def test_stratified_per_cell_mass_error_falls_faster_than_random_in_2d():
     latin-hypercube within 5 % of random): each RMS averages ~3000 cell errors, so it
     scatters by ~2 % and the slope by ~0.02."""
     ppcs = (4, 16, 64)
-    errs = {m: [_cell_mass_error(m, p, 32, 3) for p in ppcs]
-            for m in ("random", "latin-hypercube", "stratified")}  # fmt: skip
+    errs = {
+        m: [_cell_mass_error(m, p, 32, 3) for p in ppcs]
+        for m in ("random", "latin-hypercube", "stratified")
+    }
     slopes = {m: np.polyfit(np.log(ppcs), np.log(e), 1)[0] for m, e in errs.items()}
     assert -0.6 < slopes["random"] < -0.4
     assert slopes["stratified"] < -0.65
@@ -480,13 +491,23 @@ def test_sampling_error_orders():
 # ---------------------------------------------------------------------- volume injector
 def make_volume(sampling="random", dim=2, n_parcels=3000.4, seed=3):
     return VolumeInjector(
-        x_range=(0.2, 0.6), y_range=(-0.1, 0.1), direction=(3.0, 4.0), speed=10.0,
+        x_range=(0.2, 0.6),
+        y_range=(-0.1, 0.1),
+        direction=(3.0, 4.0),
+        speed=10.0,
         profile_x=FourierProfile(1.0, cos=(-0.9,)),
         profile_y=TabulatedProfile(np.array([0.5, 2.0, 1.0])),
-        mass_flow_rate=0.4, start=1e-4, duration=1e-3, size=DISTRIBUTIONS["rr-3"],
-        rho_l=RHO_L, T=305.0, n_parcels=n_parcels, rng=injector_stream(seed, 0),
-        sampling=sampling, dim=dim,
-    )  # fmt: skip
+        mass_flow_rate=0.4,
+        start=1e-4,
+        duration=1e-3,
+        size=DISTRIBUTIONS["rr-3"],
+        rho_l=RHO_L,
+        T=305.0,
+        n_parcels=n_parcels,
+        rng=injector_stream(seed, 0),
+        sampling=sampling,
+        dim=dim,
+    )
 
 
 @pytest.mark.parametrize("sampling", SAMPLING.names)

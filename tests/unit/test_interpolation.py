@@ -93,8 +93,9 @@ def test_linear_near_a_wall_uses_the_mirrored_normal_velocity(dim):
     py[:2] = grid.y1
     np.testing.assert_allclose(run(W[1], grid, px, py, LINEAR), 4.0 * (px - grid.x0), atol=1e-14)
     if dim == 2:
-        np.testing.assert_allclose(run(W[2], grid, px, py, LINEAR), -2.0 * (py - grid.y1),
-                                   atol=1e-14)  # fmt: skip
+        np.testing.assert_allclose(
+            run(W[2], grid, px, py, LINEAR), -2.0 * (py - grid.y1), atol=1e-14
+        )
     # a flat field stays exactly flat through outflow copies and wall mirrors
     px, py = positions(grid, 300, rng)
     np.testing.assert_array_equal(run(W[0], grid, px, py, LINEAR), 1.3)
@@ -116,8 +117,11 @@ def test_linear_is_exact_across_a_periodic_boundary_for_a_piecewise_linear_field
 
     W = grid.field(5)
     W[0] = triangle(X, Y)
-    fill_ghosts(W, grid, boundary_conditions(dict.fromkeys(
-        ("x_low", "x_high", "y_low", "y_high"), "periodic")))  # fmt: skip
+    fill_ghosts(
+        W,
+        grid,
+        boundary_conditions(dict.fromkeys(("x_low", "x_high", "y_low", "y_high"), "periodic")),
+    )
     np.testing.assert_allclose(W[0], triangle(X, Y), atol=1e-14)  # ghosts continue it
     px, py = positions(grid, 3000, np.random.default_rng(6))
     np.testing.assert_allclose(run(W[0], grid, px, py, LINEAR), triangle(px, py), atol=1e-13)

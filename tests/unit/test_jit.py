@@ -37,8 +37,9 @@ print(json.dumps({
 def _probe(tmp_path, **env: str) -> dict:
     environ = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     environ.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), **env)
-    done = subprocess.run([sys.executable, "-c", PROBE], env=environ, capture_output=True,
-                          text=True, check=True)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE], env=environ, capture_output=True, text=True, check=True
+    )
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 

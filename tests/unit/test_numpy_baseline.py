@@ -93,9 +93,17 @@ def _pair(state, limiter, flux, integrator="ssp-rk2", boundaries=PERIODIC, dim=2
     bcs = {side: BoundaryCondition(kind) for side, kind in boundaries.items()}
     gas = Gas(grid, MIXTURE, bcs, flux=flux, reconstruction=limiter, integrator=integrator)
     base = numpy_gas.NumpyGas(
-        NX, ny, grid.dx, grid.dy, MIXTURE.params, limiter=limiter, flux=flux,
-        integrator=integrator, boundaries=boundaries, dim=dim,
-    )  # fmt: skip
+        NX,
+        ny,
+        grid.dx,
+        grid.dy,
+        MIXTURE.params,
+        limiter=limiter,
+        flux=flux,
+        integrator=integrator,
+        boundaries=boundaries,
+        dim=dim,
+    )
     X, Y = np.meshgrid(grid.x_centres, grid.y_centres)
     U = _conservative(*STATES[state](X, Y))
     gas.interior(gas.U)[...] = U

@@ -48,8 +48,7 @@ def numba_step(gas, state, dt, grid_args, fuel, carrier, codes):
 
     parcels = tuple(s[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
     droplet = (fuel.params, carrier.params, droplet_parameters({}))
-    kernel(gas.W, gas.thermo, S, scale, grid_args, bc, (1.0, 1.0), parcels, dt, droplet, False,
-           0.0)  # fmt: skip
+    kernel(gas.W, gas.thermo, S, scale, grid_args, bc, (1.0, 1.0), parcels, dt, droplet, False, 0.0)
     return s, S
 
 
@@ -57,9 +56,25 @@ def numpy_step(module, gas, state, dt, grid_args, fuel, carrier, chunk=None):
     s = {k: v.copy() for k, v in state.items()}
     S = np.zeros_like(gas.source)
     scale = 1.0 / (gas.grid.cell_volume * dt)
-    module.parcel_step(gas.W, gas.thermo, S, scale, grid_args,
-                       s["x"], s["y"], s["u"], s["v"], s["d"], s["T"], s["count"], s["status"],
-                       dt, fuel.params, carrier.params, chunk=chunk or module.CHUNK)  # fmt: skip
+    module.parcel_step(
+        gas.W,
+        gas.thermo,
+        S,
+        scale,
+        grid_args,
+        s["x"],
+        s["y"],
+        s["u"],
+        s["v"],
+        s["d"],
+        s["T"],
+        s["count"],
+        s["status"],
+        dt,
+        fuel.params,
+        carrier.params,
+        chunk=chunk or module.CHUNK,
+    )
     return s, S
 
 

@@ -35,11 +35,15 @@ def hot_wave(nx: int = 16, ny: int = 12) -> Simulation:
 def parcels(n: int, seed: int = 5) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     return {
-        "x": rng.uniform(0.0, 1.0, n), "y": rng.uniform(0.0, 1.0, n),
-        "u": rng.normal(0.0, 50.0, n), "v": rng.normal(0.0, 50.0, n),
-        "d": rng.uniform(2e-6, 40e-6, n), "T": rng.uniform(290.0, 330.0, n),
-        "count": rng.uniform(1e3, 1e5, n), "status": np.full(n, ALIVE, dtype=np.int8),
-    }  # fmt: skip
+        "x": rng.uniform(0.0, 1.0, n),
+        "y": rng.uniform(0.0, 1.0, n),
+        "u": rng.normal(0.0, 50.0, n),
+        "v": rng.normal(0.0, 50.0, n),
+        "d": rng.uniform(2e-6, 40e-6, n),
+        "T": rng.uniform(290.0, 330.0, n),
+        "count": rng.uniform(1e3, 1e5, n),
+        "status": np.full(n, ALIVE, dtype=np.int8),
+    }
 
 
 def run_fused(sim, state, dt, interpolation="linear", deposition="linear"):
@@ -50,8 +54,20 @@ def run_fused(sim, state, dt, interpolation="linear", deposition="linear"):
     kernel = parcel_step_kernel(interpolation, deposition, CODES)
     parcels = tuple(state[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
     droplet = (FUEL.params, AIR.params, droplet_parameters({}))
-    kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, grid_args, bc, (1.5, 1.5), parcels, dt,
-           droplet, False, 0.0)  # fmt: skip
+    kernel(
+        sim.gas.W,
+        sim.gas.thermo,
+        S,
+        inv_volume_dt,
+        grid_args,
+        bc,
+        (1.5, 1.5),
+        parcels,
+        dt,
+        droplet,
+        False,
+        0.0,
+    )
     return S
 
 
@@ -75,8 +91,9 @@ def test_fused_step_equals_interpolate_advance_deposit(interpolation):
     state = (parts["u"], parts["v"], parts["d"], parts["T"])
     seen = (gas["rho"], gas["u"], gas["v"], T_g, gas["p"], gas["Y"])
     model = droplet_parameters({})
-    advance_droplets(state, parts["count"], seen, dt, FUEL.params, AIR.params, CODES, model,
-                     exchange)  # fmt: skip
+    advance_droplets(
+        state, parts["count"], seen, dt, FUEL.params, AIR.params, CODES, model, exchange
+    )
     expected = np.zeros_like(S)
     bc = boundary_codes({s: "periodic" for s in ("x_low", "x_high", "y_low", "y_high")})
     scale = 1.0 / (sim.grid.cell_volume * dt)
@@ -128,8 +145,17 @@ def chunked_expected(sim, state0, dt, kind, bc, h):
     seen = (gas["rho"], gas["u"], gas["v"], gas["p"] / (gas["rho"] * R), gas["p"], gas["Y"])
     exchange = np.empty((5, n))
     state = (parts["u"], parts["v"], parts["d"], parts["T"])
-    advance_droplets(state, parts["count"], seen, dt, FUEL.params, AIR.params, CODES,
-                     droplet_parameters({}), exchange)  # fmt: skip
+    advance_droplets(
+        state,
+        parts["count"],
+        seen,
+        dt,
+        FUEL.params,
+        AIR.params,
+        CODES,
+        droplet_parameters({}),
+        exchange,
+    )
     scale = 1.0 / (sim.grid.cell_volume * dt)
     total = np.zeros_like(sim.gas.source)
     for start in range(0, n, CHUNK):
@@ -178,8 +204,20 @@ def test_chunked_deposition_is_the_chunks_added_in_order_for_any_threads(kind, s
         state = {k: v.copy() for k, v in state0.items()}
         S = np.zeros_like(sim.gas.source)
         arrays = tuple(state[k] for k in ("x", "y", "u", "v", "d", "T", "count", "status"))
-        kernel(sim.gas.W, sim.gas.thermo, S, inv_volume_dt, sim.grid.geometry, bc, h, arrays,
-               dt, droplet, False, 0.0)  # fmt: skip
+        kernel(
+            sim.gas.W,
+            sim.gas.thermo,
+            S,
+            inv_volume_dt,
+            sim.grid.geometry,
+            bc,
+            h,
+            arrays,
+            dt,
+            droplet,
+            False,
+            0.0,
+        )
         np.testing.assert_array_equal(S, expected)
     set_threads(None)
     if order == "by cell" and h[1] < 3:  # cell order keeps the windows to a few rows

@@ -63,8 +63,13 @@ def samples(name, rng):
     if name == "exp":
         return np.concatenate([rng.uniform(-745.0, 709.7, n), rng.uniform(-1.0, 1.0, n)])
     if name == "expm1":
-        return np.concatenate([rng.uniform(-60.0, 709.7, n), rng.uniform(-1.0, 1.0, n),
-                               signs * 10.0 ** rng.uniform(-300.0, 0.0, n)])  # fmt: skip
+        return np.concatenate(
+            [
+                rng.uniform(-60.0, 709.7, n),
+                rng.uniform(-1.0, 1.0, n),
+                signs * 10.0 ** rng.uniform(-300.0, 0.0, n),
+            ]
+        )
     if name == "log":
         return np.concatenate(
             [
@@ -73,8 +78,13 @@ def samples(name, rng):
                 rng.uniform(0.0, 2.2e-308, n),
             ]
         )  # fmt: skip (subnormals)
-    return np.concatenate([10.0 ** rng.uniform(-300.0, 300.0, n), rng.uniform(-1.0, 1.0, n),
-                           -(10.0 ** rng.uniform(-300.0, -1e-9, n))])  # fmt: skip
+    return np.concatenate(
+        [
+            10.0 ** rng.uniform(-300.0, 300.0, n),
+            rng.uniform(-1.0, 1.0, n),
+            -(10.0 ** rng.uniform(-300.0, -1e-9, n)),
+        ]
+    )
 
 
 @pytest.mark.parametrize("name", list(FUNCTIONS))
@@ -87,8 +97,28 @@ def test_within_two_ulp_of_the_c_library(name):
     assert np.mean(error) < 0.2  # most results correctly rounded, not just bounded
 
 
-SPECIAL = np.array([0.0, -0.0, math.inf, -math.inf, math.nan, 1.0, -1.0, 5e-324, -5e-324,
-                    1e-310, 709.78, 709.79, -745.1, -745.2, 1e-300, -1e-300, 2.0, 0.5])  # fmt: skip
+SPECIAL = np.array(
+    [
+        0.0,
+        -0.0,
+        math.inf,
+        -math.inf,
+        math.nan,
+        1.0,
+        -1.0,
+        5e-324,
+        -5e-324,
+        1e-310,
+        709.78,
+        709.79,
+        -745.1,
+        -745.2,
+        1e-300,
+        -1e-300,
+        2.0,
+        0.5,
+    ]
+)
 
 
 @pytest.mark.parametrize("name", list(FUNCTIONS))

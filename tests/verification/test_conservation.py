@@ -108,21 +108,35 @@ def sod_1d_and_2d(axis: str, y_boundary: str):
     """The Sod tube with a fixed step, run in 1D and as a 2D strip uniform across."""
     common = {"time": {"end": 0.2, "dt": 5e-4}, "gas": {"flux": "hllc", "reconstruction": "mc"}}
     left, right = {"rho": 1.0, "p": 1.0, "Y_vapor": 0.2}, {"rho": 0.125, "p": 0.1}
-    one = case_from_dict({
-        **common,
-        "mesh": {"dim": 1, "nx": 100, "x": [0.0, 1.0]},
-        "initial": {"type": "riemann", "position": 0.5, "left": left, "right": right},
-        "boundary": {"x_low": "outflow", "x_high": "outflow"},
-    })  # fmt: skip
+    one = case_from_dict(
+        {
+            **common,
+            "mesh": {"dim": 1, "nx": 100, "x": [0.0, 1.0]},
+            "initial": {"type": "riemann", "position": 0.5, "left": left, "right": right},
+            "boundary": {"x_low": "outflow", "x_high": "outflow"},
+        }
+    )
     along, across = ("x", "y") if axis == "x" else ("y", "x")
     mesh = {"dim": 2, f"n{along}": 100, f"n{across}": 4, along: [0.0, 1.0], across: [0.0, 0.04]}
-    two = case_from_dict({
-        **common,
-        "mesh": mesh,
-        "initial": {"type": "riemann", "axis": axis, "position": 0.5, "left": left, "right": right},
-        "boundary": {f"{along}_low": "outflow", f"{along}_high": "outflow",
-                     f"{across}_low": y_boundary, f"{across}_high": y_boundary},
-    })  # fmt: skip
+    two = case_from_dict(
+        {
+            **common,
+            "mesh": mesh,
+            "initial": {
+                "type": "riemann",
+                "axis": axis,
+                "position": 0.5,
+                "left": left,
+                "right": right,
+            },
+            "boundary": {
+                f"{along}_low": "outflow",
+                f"{along}_high": "outflow",
+                f"{across}_low": y_boundary,
+                f"{across}_high": y_boundary,
+            },
+        }
+    )
     return simulate(one), simulate(two)
 
 

@@ -42,8 +42,10 @@ def test_muscl_ssp_rk2_second_order(reconstruction):
     # A quarter crossing keeps the fast set fast. TVD limiters clip smooth extrema to first
     # order in a shrinking neighbourhood, so L1 orders approach 2 from below: measured
     # 1.85, 1.96, 2.00 (MC) and 1.93, 1.99, 2.04 (van Leer) for 32 -> 64 -> 128 -> 256.
-    errors = [l1_density_error(n, f"gas.reconstruction='{reconstruction}'", crossings=0.25)
-              for n in (64, 128, 256)]  # fmt: skip
+    errors = [
+        l1_density_error(n, f"gas.reconstruction='{reconstruction}'", crossings=0.25)
+        for n in (64, 128, 256)
+    ]
     orders = observed_orders(errors)
     assert orders.min() >= 1.9, (errors, orders)
 

@@ -29,10 +29,15 @@ END = 5e-4  # s: the cloud has moved ~3 cells of the coarsest mesh, the gas ~1/2
 def solution(nx: int, *overrides: str, ppc: int = 16) -> dict[str, np.ndarray]:
     """``u`` and ``Y_vapor`` at ``END`` on ``nx`` cells, ``ppc`` lattice parcels per cell."""
     case = shipped_case(
-        "evaporating-cloud-1d", f"mesh.nx={nx}", f"time.end={END}",
-        'parcels.sampling="lattice"', f"parcels.n_ref={ppc * nx}", f"parcels.nx_ref={nx}",
-        'coupling.deposition="linear"', *overrides,
-    )  # fmt: skip
+        "evaporating-cloud-1d",
+        f"mesh.nx={nx}",
+        f"time.end={END}",
+        'parcels.sampling="lattice"',
+        f"parcels.n_ref={ppc * nx}",
+        f"parcels.nx_ref={nx}",
+        'coupling.deposition="linear"',
+        *overrides,
+    )
     sim = Simulation(case)
     sim.advance_to(END)
     W = sim.gas.interior(sim.gas.update_primitives())[:, 0]

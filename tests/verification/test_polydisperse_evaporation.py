@@ -182,9 +182,16 @@ class Stepper:
     def step(self, dt: float) -> np.ndarray:
         p = self.p
         advance_droplets(
-            (p.u, p.v, p.d, p.T), p.count, self.gas, dt, FUEL.params, AIR.params, CODES,
-            droplet_parameters({"d2_rate": K_D2}), self.exchange,
-        )  # fmt: skip
+            (p.u, p.v, p.d, p.T),
+            p.count,
+            self.gas,
+            dt,
+            FUEL.params,
+            AIR.params,
+            CODES,
+            droplet_parameters({"d2_rate": K_D2}),
+            self.exchange,
+        )
         return self.exchange
 
 
