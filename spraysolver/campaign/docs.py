@@ -23,7 +23,7 @@ from spraysolver.campaign.schema import (
     ParcelRule,
     Reference,
 )
-from spraysolver.case.docs import _doc, _table
+from spraysolver.case.docs import key_table, model_doc
 
 DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "campaign-reference.md"
 
@@ -229,9 +229,9 @@ def generate() -> str:
     for model, heading in SECTIONS:
         rows = [
             row.replace("dict[str, typing.Any]", SET_ALLOWED).replace("typing.Any", THREADS_ALLOWED)
-            for row in _table(model)
+            for row in key_table(model)
         ]
-        parts.append("\n".join([heading, "", _doc(model), "", *rows]))
+        parts.append("\n".join([heading, "", model_doc(model), "", *rows]))
     rules = "\n".join(f"- {rule}" for rule in RULES)
     parts.append(f"## Rules that involve several keys\n\n{rules}")
     return "\n\n".join(parts) + "\n"

@@ -31,7 +31,7 @@ from spraysolver.case.schema import (
     NxRef,
     ParcelsTable,
     Positive,
-    _Strict,
+    Strict,
 )
 from spraysolver.output import FIELD_ATTRS, SERIES_ATTRS
 from spraysolver.spray.scaling import RULES as PARCEL_RULES
@@ -66,7 +66,7 @@ def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-class _WithSet(_Strict):
+class _WithSet(Strict):
     @field_validator("set", check_fields=False)
     @classmethod
     def _dotted(cls, value: dict[str, Any]) -> dict[str, Any]:
@@ -134,7 +134,7 @@ class Reference(_RuleKeys):
     first_seed: Seed = Field(1, description="reference seeds are first_seed .. first_seed + n - 1")
 
 
-class Metric(_Strict):
+class Metric(Strict):
     """``[[metric]]``: an error norm of a field at one output time, or of a time series.
 
     Field metric (``field``): the norm of ``run - reference`` on the run's mesh, the

@@ -72,7 +72,7 @@ def _heading(model: type[BaseModel], places: list[tuple[str, str | None]]) -> st
     return "## " + ", ".join(names)
 
 
-def _doc(model: type[BaseModel]) -> str:
+def model_doc(model: type[BaseModel]) -> str:
     """The class docstring in Markdown, without the ``[table] ...:`` lead the heading repeats."""
     text = inspect.cleandoc(model.__doc__ or "").replace("``", "`")
     lead, sep, rest = text.partition("`: ")
@@ -98,7 +98,8 @@ def _default(field: FieldInfo) -> str:
     return f"`{toml_value(value)}`"
 
 
-def _table(model: type[BaseModel]) -> list[str]:
+def key_table(model: type[BaseModel]) -> list[str]:
+    """The Markdown rows of ``model``'s keys: allowed values, default and description."""
     rows = ["| key | allowed | default | description |", "|---|---|---|---|"]
     fields = sorted(model.model_fields.items(), key=lambda item: item[0] != "type")
     for name, field in fields:
@@ -113,7 +114,8 @@ def generate() -> str:
     _paths(Case, "", found)
     parts = [INTRO.rstrip()]
     for model, places in found.items():
-        parts.append("\n".join([_heading(model, places), "", _doc(model), "", *_table(model)]))
+        heading = _heading(model, places)
+        parts.append("\n".join([heading, "", model_doc(model), "", *key_table(model)]))
     rules = "\n".join(f"- {rule}" for rule in RULES)
     parts.append(f"## Rules that involve several keys\n\n{rules}")
     return "\n\n".join(parts) + "\n"

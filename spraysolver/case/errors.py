@@ -37,7 +37,7 @@ class BadInput(ValueError):
         self.key = key
         self.message = message
         prefix = f"{source}: {key}: " if key else f"{source}: "
-        super().__init__(_one_line(prefix + message))
+        super().__init__(one_line(prefix + message))
 
 
 class ConfigError(BadInput):
@@ -45,7 +45,7 @@ class ConfigError(BadInput):
     dotted key."""
 
 
-def _one_line(text: str) -> str:
+def one_line(text: str) -> str:
     """Escape anything that would end the line (newlines, U+2028, control characters)."""
     if text.isprintable():
         return text
@@ -101,7 +101,7 @@ def toml_value(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, str):
         escaped = value.replace("\\", "\\\\").replace('"', '\\"')
-        return '"' + _one_line(escaped) + '"'
+        return '"' + one_line(escaped) + '"'
     if isinstance(value, float):
         if math.isnan(value):
             return "nan"
@@ -119,7 +119,7 @@ def toml_value(value: Any) -> str:
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
     if isinstance(value, datetime.date | datetime.time):
         return value.isoformat()
-    return _one_line(repr(value))
+    return one_line(repr(value))
 
 
 def _key_text(key: Any) -> str:
@@ -138,7 +138,7 @@ def _number(value: float | int) -> str:
     return str(value)
 
 
-def _or_list(values: list[str]) -> str:
+def or_list(values: list[str]) -> str:
     return values[0] if len(values) == 1 else ", ".join(values[:-1]) + " or " + values[-1]
 
 
@@ -174,7 +174,7 @@ def _allowed_type(annotation: Any, meta: list[Any], plural: bool = False) -> str
         kinds = [toml_value(k) for k in GAS_SIDES if k != "inflow"]
         return ", ".join(kinds) + ' or an inflow table {type = "inflow", rho = ..., p = ...}'
     if get_origin(bare) is Literal:
-        return _or_list([toml_value(v) for v in get_args(bare)])
+        return or_list([toml_value(v) for v in get_args(bare)])
     if bare is bool:
         return "true or false"
     if bare is int:
@@ -203,7 +203,7 @@ def _allowed_type(annotation: Any, meta: list[Any], plural: bool = False) -> str
     models = models_of(bare)
     if len(models) > 1:
         tags = [toml_value(tag_of(m)) for m in models]
-        return "a table with type = " + _or_list(tags)
+        return "a table with type = " + or_list(tags)
     if models:
         return "tables" if plural else "a table"
     return str(bare)
@@ -246,7 +246,7 @@ def _walk(
     return parts, field, holder, index
 
 
-def _describe(error: dict, root: type[BaseModel] | None = None) -> tuple[str, str]:
+def describe(error: dict, root: type[BaseModel] | None = None) -> tuple[str, str]:
     """Turn one pydantic error of a ``root`` model (default ``Case``) into
     ``(dotted key, what is allowed)``."""
     parts, field, holder, index = _walk(error["loc"], root)
@@ -263,22 +263,23 @@ def _describe(error: dict, root: type[BaseModel] | None = None) -> tuple[str, st
         return key, f"{message}; allowed here: {', '.join(names)}"
     if kind in ("union_tag_not_found", "union_tag_invalid"):
         tags = [toml_value(tag_of(m)) for m in models_of(field.annotation)] if field else []
-        allowed_tags = _or_list(tags) if tags else "a known type"
+        allowed_tags = or_list(tags) if tags else "a known type"
         if kind == "union_tag_not_found" or not isinstance(got, dict) or "type" not in got:
             return f"{key}.type", f"required key is missing; must be {allowed_tags}"
-        return f"{key}.type", f"must be {allowed_tags} (got {_short(got['type'])})"
+        return f"{key}.type", f"must be {allowed_tags} (got {short_text(got['type'])})"
     if field is None:  # not reached through the schema: say what pydantic says
-        return key, f"{error['msg'].replace('Input should be', 'must be')} (got {_short(got)})"
+        return key, f"{error['msg'].replace('Input should be', 'must be')} (got {short_text(got)})"
     what = allowed(field)
     if kind == "missing":
         return key, f"required key is missing; must be {what}"
     if kind.startswith("string_unicode"):
-        return key, f"must be valid Unicode text (got {_short(got)})"
+        return key, f"must be valid Unicode text (got {short_text(got)})"
     if index is not None:
-        return key, f"must be {what} (item {index + 1} is {_short(got)})"
-    return key, f"must be {what} (got {_short(got)})"
+        return key, f"must be {what} (item {index + 1} is {short_text(got)})"
+    return key, f"must be {what} (got {short_text(got)})"
 
 
-def _short(value: Any) -> str:
+def short_text(value: Any) -> str:
+    """``value`` as TOML, cut to 60 characters (for quoting a bad value in a refusal)."""
     text = toml_value(value)
     return text if len(text) <= 60 else text[:57] + "..."

@@ -14,7 +14,7 @@ from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
-from spraysolver.case.errors import ConfigError, _describe, _one_line, toml_value
+from spraysolver.case.errors import ConfigError, describe, one_line, toml_value
 from spraysolver.case.rules import MAX_NESTING, check_consistency
 from spraysolver.case.schema import CASE_FILE, Case
 
@@ -41,7 +41,7 @@ def parse_override(text: str) -> tuple[str, Any]:
         text.encode("utf-8")
     except UnicodeEncodeError:
         raise ConfigError(
-            "--set", key, f"not UTF-8 text (got {_one_line(ascii(text))}); give UTF-8 values"
+            "--set", key, f"not UTF-8 text (got {one_line(ascii(text))}); give UTF-8 values"
         ) from None
     try:
         parsed = tomllib.loads(f"v = {raw}")
@@ -183,7 +183,7 @@ def validate_model(
         errors = err.errors()
         # a misspelt key also makes the right one "missing": report the spelling first
         unknown = [e for e in errors if e["type"] == "extra_forbidden"]
-        key, message = _describe((unknown or errors)[0], root)
+        key, message = describe((unknown or errors)[0], root)
         raise _error(source, key, message, overridden) from None
 
 

@@ -15,10 +15,10 @@ import sys
 
 import numpy as np
 
-from spraysolver.case.errors import ConfigError, _or_list, _short, allowed, toml_value
+from spraysolver.case.errors import ConfigError, allowed, or_list, short_text, toml_value
 from spraysolver.case.schema import (
-    _PERIODIC,
     MODEL_KEYS,
+    PERIODIC_SIDE,
     Case,
     Cloud,
     DensityWave,
@@ -38,10 +38,12 @@ BYTES_PER_CELL = 8 * 5 * 6
 stage copy, output fields and slack)."""
 
 MAX_OUTPUTS = 100_000
-"""Most outputs a run may write. Each output opens, appends and closes ``fields.nc`` and
-rewrites the checkpoint: 15 ms for a 16-cell mesh on a local disk (measured on the 2-core
-development machine), so 1e5 outputs already cost 25 minutes of pure I/O and the files
-hold 1e5 records of HDF5 metadata; a finer ``output.interval`` is a mistake, not a study."""
+"""Most outputs a run may write. Each output writes a copy of ``fields.nc`` with the new
+record, renames it over the file (``output.FieldWriter``) and rewrites the checkpoint: at
+least 15 ms even for a 16-cell mesh on a local disk, and more as the file grows
+(``docs/performance.md``, "Publishing outputs"), so 1e5 outputs already cost hours of pure
+I/O and the files hold 1e5 records of HDF5 metadata; a finer ``output.interval`` is a
+mistake, not a study."""
 
 MAX_NESTING = 16
 """Deepest nesting of tables and arrays a case (or campaign) file may have: the deepest
@@ -104,7 +106,7 @@ def _check_extent(name: str, extent: list[float], cells: int) -> None:
     key = f"mesh.{name}"
     if not extent[1] > extent[0]:
         raise ConfigError(
-            "", key, f"must be [{name}0, {name}1] with {name}1 > {name}0 (got {_short(extent)})"
+            "", key, f"must be [{name}0, {name}1] with {name}1 > {name}0 (got {short_text(extent)})"
         )
     length = extent[1] - extent[0]
     if not math.isfinite(length) or not length / cells >= sys.float_info.min:
@@ -175,7 +177,7 @@ def output_bytes(case: Case) -> int:
 
 def _check_outputs(case: Case) -> None:
     """Refuse more than ``MAX_OUTPUTS`` outputs (the disk they need is checked against the
-    output directory before a run starts, ``spraysolver.cli``)."""
+    output directory before a run starts, ``spraysolver.outdir.check_disk``)."""
     n = outputs_of(case)
     if n > MAX_OUTPUTS:
         raise ConfigError(
@@ -191,8 +193,8 @@ def _check_boundaries(case: Case) -> None:
     dim = case.mesh.dim
     pairs = [("x_low", "x_high")] + ([("y_low", "y_high")] if dim == 2 else [])
     for low, high in pairs:
-        a = getattr(case.boundary, low) or _PERIODIC
-        b = getattr(case.boundary, high) or _PERIODIC
+        a = getattr(case.boundary, low) or PERIODIC_SIDE
+        b = getattr(case.boundary, high) or PERIODIC_SIDE
         if (a.type == "periodic") != (b.type == "periodic"):
             raise ConfigError(
                 "",
@@ -281,7 +283,7 @@ def _check_region(
                 "",
                 f"{key}.{axis}",
                 f"must be [{axis}0, {axis}1] with {axis}1 > {axis}0 inside the domain "
-                f"{_short(domain)} (got {_short(extent)})",
+                f"{short_text(domain)} (got {short_text(extent)})",
             )
 
 
@@ -336,7 +338,7 @@ def _check_spray(case: Case) -> None:
             raise ConfigError(
                 "",
                 f"{key}.position",
-                f"must lie inside the domain (got {_short(injector.position)})",
+                f"must lie inside the domain (got {short_text(injector.position)})",
             )
         if not any(c != 0.0 for c in injector.direction):
             raise ConfigError("", f"{key}.direction", "must not be zero")
@@ -409,7 +411,7 @@ def _check_params(case: Case, table: str) -> None:
             continue
         for param in registry.params():
             models = owners(registry, param.key)
-            names = _or_list([toml_value(m) for m in models])
+            names = or_list([toml_value(m) for m in models])
             given = param.key in holder.model_fields_set
             if getattr(holder, key) in models:
                 if not given and param.default is None:

@@ -53,11 +53,11 @@ Interval = Annotated[list[Finite], Field(min_length=2, max_length=2)]
 Int64 = Annotated[int, Field(ge=-INT64_MAX - 1, le=INT64_MAX)]
 
 
-class _Strict(BaseModel):
+class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
 
 
-class Mesh(_Strict):
+class Mesh(Strict):
     """``[mesh]``: the uniform Cartesian grid."""
 
     dim: Literal[1, 2] = Field(description="number of space dimensions")
@@ -79,7 +79,7 @@ class Mesh(_Strict):
         return value
 
 
-class Time(_Strict):
+class Time(Strict):
     """``[time]``: end time and step control."""
 
     end: Positive = Field(description="simulated end time (s)")
@@ -109,7 +109,7 @@ class Time(_Strict):
     )
 
 
-class Output(_Strict):
+class Output(Strict):
     """``[output]``: what is written to the output directory."""
 
     interval: Positive | None = Field(
@@ -130,14 +130,14 @@ class Output(_Strict):
 # --------------------------------------------------------------------------- spray
 
 
-class MonodisperseSize(_Strict):
+class MonodisperseSize(Strict):
     """``size = {type = "monodisperse", d = ...}``: every droplet has diameter ``d``."""
 
     type: Literal["monodisperse"] = Field(description="size distribution")
     d: Positive = Field(description="droplet diameter (m)")
 
 
-class RosinRammlerSize(_Strict):
+class RosinRammlerSize(Strict):
     """``size = {type = "rosin-rammler", ...}``: mass fraction above ``d`` is
     ``exp(-(d/x_char)^q)``, truncated to ``[d_min, d_max]``."""
 
@@ -148,7 +148,7 @@ class RosinRammlerSize(_Strict):
     d_max: Positive = Field(description="largest diameter (m)")
 
 
-class LogNormalSize(_Strict):
+class LogNormalSize(Strict):
     """``size = {type = "log-normal", ...}``: ``ln d`` of the mass is normal with median
     ``ln d_mmd`` and deviation ``sigma``, truncated to ``[d_min, d_max]``."""
 
@@ -162,13 +162,13 @@ class LogNormalSize(_Strict):
 Size = Annotated[MonodisperseSize | RosinRammlerSize | LogNormalSize, Field(discriminator="type")]
 
 
-class UniformLoading(_Strict):
+class UniformLoading(Strict):
     """``profile_x = {type = "uniform"}``: the same loading across the cloud."""
 
     type: Literal["uniform"] = Field(description="loading profile")
 
 
-class FourierLoading(_Strict):
+class FourierLoading(Strict):
     """``profile_x = {type = "fourier", cos = [...], sin = [...]}``: loading proportional to
     ``1 + sum_k cos[k] cos(2 pi k xi) + sin[k] sin(2 pi k xi)`` across the cloud,
     ``xi = (x - x0)/(x1 - x0)``; must stay >= 0."""
@@ -178,7 +178,7 @@ class FourierLoading(_Strict):
     sin: list[Finite] = Field([], description="sine amplitudes relative to the mean (1)")
 
 
-class TabulatedLoading(_Strict):
+class TabulatedLoading(Strict):
     """``profile_x = {type = "tabulated", values = [...]}``: piecewise-linear loading through
     ``values`` at equally spaced points across the cloud (relative, any scale)."""
 
@@ -192,7 +192,7 @@ Loading = Annotated[UniformLoading | FourierLoading | TabulatedLoading, Field(di
 _UNIFORM_LOADING = UniformLoading(type="uniform")
 
 
-class Cloud(_Strict):
+class Cloud(Strict):
     """``[[spray.cloud]]``: droplets filling a region at t = 0.
 
     The liquid mass is ``loading`` times the region's volume (per m2 of cross-section in 1D,
@@ -213,7 +213,7 @@ class Cloud(_Strict):
     T: Positive = Field(300.0, description="droplet temperature (K)")
 
 
-class InjectorTable(_Strict):
+class InjectorTable(Strict):
     """``[[spray.injector]]``: liquid released at a constant mass flow rate.
 
     Parcels of equal mass are released at evenly spaced times over the duration (the parcel
@@ -260,7 +260,7 @@ class InjectorTable(_Strict):
     size: Size = Field(description="droplet size distribution (mass-weighted)")
 
 
-class CustomFuel(_Strict):
+class CustomFuel(Strict):
     """``[spray.custom_fuel]``: a single-component liquid given by its correlations (used
     with ``spray.fuel = "custom"``; see ``spraysolver/materials/fuels.py`` for the equations)."""
 
@@ -330,7 +330,7 @@ def param_fields(table: str) -> dict[str, Any]:
     return fields
 
 
-class _SprayModels(_Strict):
+class _SprayModels(Strict):
     fuel: Literal[(*FUEL.names, "custom")] = Field(  # type: ignore[valid-type]
         "n-heptane", description='liquid from the fuel library, or "custom"'
     )
@@ -348,7 +348,7 @@ class _SprayModels(_Strict):
     )
 
 
-_SprayParams: type[_Strict] = create_model(
+_SprayParams: type[Strict] = create_model(
     "_SprayParams", __base__=_SprayModels, **param_fields("spray")
 )
 
@@ -379,7 +379,7 @@ campaign's rule becomes a case's ``parcels.nx_ref`` (``--set``), so the case's r
 only enters the float ratio ``nx / nx_ref``, which needs no narrower integer."""
 
 
-class ParcelsTable(_Strict):
+class ParcelsTable(Strict):
     """``[parcels]``: how many parcels represent the liquid (docs/theory.md section 1).
 
     Each cloud and each injector gets ``N(nx) = n_ref (nx / nx_ref)^(d + b)`` parcels (over
@@ -414,7 +414,7 @@ class ParcelsTable(_Strict):
         return ScalingRule(self.rule, self.exponent, self.order, self.n_ref, self.nx_ref)
 
 
-class _CouplingModels(_Strict):
+class _CouplingModels(Strict):
     interpolation: Literal[INTERPOLATION.names] = Field(  # type: ignore[valid-type]
         "linear", description="gas -> parcel interpolation"
     )
@@ -423,7 +423,7 @@ class _CouplingModels(_Strict):
     )
 
 
-_CouplingParams: type[_Strict] = create_model(
+_CouplingParams: type[Strict] = create_model(
     "_CouplingParams", __base__=_CouplingModels, **param_fields("coupling")
 )
 
@@ -457,7 +457,7 @@ def chosen_params(table: BaseModel, name: str) -> dict[str, float]:
     return out
 
 
-class Species(_Strict):
+class Species(Strict):
     """A calorically perfect ideal-gas species."""
 
     molar_mass: Positive = Field(description="molar mass (kg mol-1)")
@@ -470,7 +470,7 @@ AIR = Species(molar_mass=AIR_MOLAR_MASS, cp=AIR_CP)
 N_HEPTANE_VAPOR = Species(molar_mass=0.100204, cp=2240.0)
 
 
-class GasTable(_Strict):
+class GasTable(Strict):
     """``[gas]``: mixture properties and the finite-volume scheme."""
 
     flux: Literal[FLUX.names] = Field(  # type: ignore[valid-type]
@@ -489,7 +489,7 @@ class GasTable(_Strict):
     )
 
 
-class State(_Strict):
+class State(Strict):
     """A gas state in primitive variables; give exactly one of ``p`` and ``T``."""
 
     rho: Positive = Field(description="density (kg m-3)")
@@ -506,7 +506,7 @@ class Uniform(State):
     type: Literal["uniform"] = Field(description="kind of initial condition")
 
 
-class Riemann(_Strict):
+class Riemann(Strict):
     """``[initial] type = "riemann"``: two states separated by a plane normal to ``axis``."""
 
     type: Literal["riemann"] = Field(description="kind of initial condition")
@@ -536,7 +536,7 @@ class DensityWave(State):
 Initial = Annotated[Uniform | Riemann | DensityWave, Field(discriminator="type")]
 
 
-class Side(_Strict):
+class Side(Strict):
     """One boundary side: a kind, and the fixed state for an ``inflow``.
 
     A side is written as a string (``x_low = "wall"``) or, for an inflow, as a table
@@ -560,13 +560,13 @@ class Side(_Strict):
 
 
 def _side(where: str) -> Any:
-    return Field(_PERIODIC, description=f"condition at {where}")
+    return Field(PERIODIC_SIDE, description=f"condition at {where}")
 
 
-_PERIODIC = Side(type="periodic")
+PERIODIC_SIDE = Side(type="periodic")
 
 
-class Boundary(_Strict):
+class Boundary(Strict):
     """``[boundary]``: one condition per side; a side is a string or an inflow table."""
 
     x_low: Side = _side("x = x0")
@@ -580,7 +580,7 @@ class Boundary(_Strict):
         return Side.shorthand(value)
 
 
-class Case(_Strict):
+class Case(Strict):
     """A whole case file."""
 
     seed: int = Field(1, ge=0, le=INT64_MAX, description="seed of every random stream of the run")
