@@ -271,9 +271,7 @@ def _run(args: argparse.Namespace) -> int:
     from spraysolver import outdir
     from spraysolver.case.errors import BadInput
     from spraysolver.case.load import load_case
-    from spraysolver.case.rules import output_bytes, outputs_of
     from spraysolver.dirlock import DirectoryLock
-    from spraysolver.output import OUTPUT_FILES
     from spraysolver.threads import set_threads
 
     case = load_case(args.case_dir, args.overrides)
@@ -285,28 +283,12 @@ def _run(args: argparse.Namespace) -> int:
     outdir.check_out_path(out_dir, "--out")
     if args.resume and args.overwrite:
         raise BadInput("--resume", "", "continues a run; it cannot be used with --overwrite")
-    created = not out_dir.exists()
-    outdir.check_writable(out_dir)
-    try:
-        advice = "use a larger interval, a coarser mesh or another --out"
-        what = f"{outputs_of(case)} outputs"
-        outdir.check_disk(out_dir, [output_bytes(case)], 1, what, "output.interval", advice)
-    except BadInput:
-        if created and not any(out_dir.iterdir()):
-            out_dir.rmdir()  # refused: nothing written
-        raise
+    outdir.claim(out_dir, case)
     with DirectoryLock(out_dir):
         outdir.recover_replaced_run(out_dir, args.overwrite)
         if args.resume:
             return _resume(args, case, out_dir)
-        existing = [name for name in OUTPUT_FILES if (out_dir / name).exists()]
-        if existing and not args.overwrite:
-            raise BadInput(
-                out_dir,
-                "",
-                f"already holds a run ({', '.join(existing)}); use --overwrite to replace it",
-            )
-        return _fresh_run(args, case, out_dir, existing)
+        return _fresh_run(args, case, out_dir, outdir.previous_run(out_dir, args.overwrite))
 
 
 def _fresh_run(args: argparse.Namespace, case, out_dir: Path, existing: list[str]) -> int:
@@ -336,7 +318,7 @@ def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
     if not (out_dir / CHECKPOINT_FILE).is_file():
         raise BadInput(out_dir, "", f"has no {CHECKPOINT_FILE} to resume from")
     if outdir.completed(out_dir, case):
-        _verify_completed(out_dir, case)
+        outdir.verify_completed(out_dir, case)
         print(
             f"spraysolver: nothing to do: the run in {out_dir} already completed "
             f"(t = {case.time.end:.6g} s); use --overwrite to run it again"
@@ -346,21 +328,6 @@ def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
     if code == EXIT_OK:
         outdir.discard_replaced_run(out_dir)  # the replacing run is complete now
     return code
-
-
-def _verify_completed(out_dir: Path, case) -> None:
-    """Check a completed run's checkpoint and outputs as a resume would (checksums, owner,
-    records), so that "nothing to do" is never said of damaged or foreign files; exit 2
-    (``BadInput``) if they fail."""
-    from spraysolver import checkpoint
-    from spraysolver.case.errors import BadInput
-
-    case_toml = case.to_toml()
-    try:
-        _, done = checkpoint.load(out_dir, case_toml)
-        checkpoint.verify_outputs(out_dir, case_toml, case.seed, done)
-    except checkpoint.CheckpointError as err:
-        raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
 
 
 def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) -> int:

@@ -1,14 +1,15 @@
 """Output directories: claiming one, replacing a run in it and putting it back, telling a
 completed run, and checking the free space, for ``spraysolver run`` and campaigns alike.
 
-A directory is *claimed* when its path is usable (``check_out_path``: UTF-8, short enough)
-and it can be created and written (``check_writable``); the caller then locks it
-(``dirlock.DirectoryLock``). ``--overwrite`` moves the previous run into ``.replaced-run``
-(``set_aside``) and puts it back if the new run leaves nothing to continue from
-(``restore_if_nothing_written``, and ``recover_replaced_run`` after a kill). A run is
-*completed* (``completed``) when ``run.json`` says so and ``fields.nc`` holds exactly the
-case asked for up to its end time. Every refusal is a ``case.errors.BadInput``: one line,
-exit status 2, nothing written.
+A directory is *claimed* (``claim``) when its path is usable (``check_out_path``: UTF-8,
+short enough), it can be created and written (``check_writable``) and the outputs fit
+(``check_disk``); the caller then locks it (``dirlock.DirectoryLock``). ``--overwrite``
+moves the previous run into ``.replaced-run`` (``set_aside``) and puts it back if the new
+run leaves nothing to continue from (``restore_if_nothing_written``, and
+``recover_replaced_run`` after a kill). A run is *completed* (``completed``) when
+``run.json`` says so and ``fields.nc`` holds exactly the case asked for up to its end time
+(``verify_completed`` then checks its files as a resume would). Every refusal is a
+``case.errors.BadInput``: one line, exit status 2, nothing written.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ import shutil
 import sys
 from pathlib import Path
 
+from spraysolver import checkpoint
 from spraysolver.case.errors import BadInput
+from spraysolver.case.rules import output_bytes, outputs_of
 from spraysolver.case.schema import Case
 from spraysolver.checkpoint import CHECKPOINT_FILE
 from spraysolver.output import FIELDS_FILE, OUTPUT_FILES, RUN_FILE, SPACE_MARGIN, output_records
@@ -75,6 +78,34 @@ def check_writable(out_dir: Path) -> None:
         raise BadInput(out_dir, "", f"cannot write the output here ({reason})") from None
 
 
+def claim(out_dir: Path, case: Case) -> None:
+    """Make ``out_dir`` ready for a run of ``case``: created and writable
+    (``check_writable``), with room for its outputs (``check_disk``); a directory this
+    created is removed again when the disk check refuses it (nothing written)."""
+    created = not out_dir.exists()
+    check_writable(out_dir)
+    try:
+        advice = "use a larger interval, a coarser mesh or another --out"
+        what = f"{outputs_of(case)} outputs"
+        check_disk(out_dir, [output_bytes(case)], 1, what, "output.interval", advice)
+    except BadInput:
+        if created and not any(out_dir.iterdir()):
+            out_dir.rmdir()
+        raise
+
+
+def previous_run(out_dir: Path, overwrite: bool) -> list[str]:
+    """The output files of a run already in ``out_dir``; refused unless ``overwrite``."""
+    existing = [name for name in OUTPUT_FILES if (out_dir / name).exists()]
+    if existing and not overwrite:
+        raise BadInput(
+            out_dir,
+            "",
+            f"already holds a run ({', '.join(existing)}); use --overwrite to replace it",
+        )
+    return existing
+
+
 # -- free space
 
 
@@ -124,6 +155,18 @@ def completed(out_dir: Path, case: Case) -> bool:
     except (OSError, ValueError, KeyError, AttributeError, IndexError, RuntimeError):
         return False
     return written == case.to_toml() and last == case.time.end
+
+
+def verify_completed(out_dir: Path, case: Case) -> None:
+    """Check a completed run's checkpoint and outputs as a resume would (checksums, owner,
+    records), so that "nothing to do" is never said of damaged or foreign files; refused
+    (``BadInput``) if they fail."""
+    case_toml = case.to_toml()
+    try:
+        _, done = checkpoint.load(out_dir, case_toml)
+        checkpoint.verify_outputs(out_dir, case_toml, case.seed, done)
+    except checkpoint.CheckpointError as err:
+        raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
 
 
 # -- replacing a run and putting it back
