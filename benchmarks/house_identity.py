@@ -2,7 +2,9 @@
 
 A refactor that only moves code must leave every output byte-identical. This script runs
 
-* every shipped case ``cases/*/case.toml`` as shipped (``spraysolver run``), and
+* every shipped case ``cases/*/case.toml`` as shipped (``spraysolver run``),
+* every shipped case with a spray again with ``output.parcels = true`` (no shipped case
+  writes ``parcels.nc`` by default), and
 * a reduced copy of every shipped campaign file ``cases/campaigns/**/*.toml``: the same
   rules, metrics, overrides and reference kind, cut to the first two levels, at most two
   seeds, a reference at twice the finest level, and a run of 1e-4 s (``time.end``), so the
@@ -13,6 +15,7 @@ into ``OUT`` and, with ``--compare BEFORE``, compares every ``fields.nc``, ``par
 
     python benchmarks/house_identity.py /tmp/house-before            # on the baseline
     python benchmarks/house_identity.py /tmp/house-after --compare /tmp/house-before
+    python benchmarks/house_identity.py OUT --parts parcels   # one part only
 
 Exit status 0 when every file is identical (or when only running), 1 otherwise.
 """
@@ -60,19 +63,40 @@ def run(command: list[str]) -> None:
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
 
 
-def run_all(out: Path) -> None:
+PARTS = ("cases", "parcels", "campaigns")
+
+
+def run_all(out: Path, parts: tuple[str, ...] = PARTS) -> None:
     for case in sorted(CASES.glob("*/case.toml")):
-        run(
-            [
-                "spraysolver",
-                "run",
-                str(case.parent),
-                "--out",
-                str(out / "cases" / case.parent.name),
-                "--quiet",
-                "--overwrite",
-            ]
-        )
+        name, where = case.parent.name, str(case.parent)
+        if "cases" in parts:
+            run(
+                [
+                    "spraysolver",
+                    "run",
+                    where,
+                    "--out",
+                    str(out / "cases" / name),
+                    "--quiet",
+                    "--overwrite",
+                ]
+            )
+        if "parcels" in parts and "spray" in tomllib.loads(case.read_text()):
+            run(
+                [
+                    "spraysolver",
+                    "run",
+                    where,
+                    "--out",
+                    str(out / "parcels" / name),
+                    "--quiet",
+                    "--overwrite",
+                    "--set",
+                    "output.parcels=true",
+                ]
+            )
+    if "campaigns" not in parts:
+        return
     for path in sorted((CASES / "campaigns").glob("*/*.toml")):
         name = f"{path.parent.name}--{path.stem}"
         copy = out / "campaign-files" / f"{name}.toml"
@@ -115,9 +139,12 @@ def main() -> int:
     parser.add_argument("out", type=Path)
     parser.add_argument("--compare", type=Path, metavar="BEFORE")
     parser.add_argument("--no-run", action="store_true", help="only compare")
+    parser.add_argument(
+        "--parts", default=",".join(PARTS), help=f"what to run, comma-separated: {PARTS}"
+    )
     args = parser.parse_args()
     if not args.no_run:
-        run_all(args.out)
+        run_all(args.out, tuple(args.parts.split(",")))
     return compare(args.out, args.compare) if args.compare else 0
 
 
