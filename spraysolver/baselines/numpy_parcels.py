@@ -63,12 +63,7 @@ import time
 
 import numpy as np
 
-from spraysolver.gas.thermo import R_UNIVERSAL
-from spraysolver.spray.droplet import X_MAX
-from spraysolver.spray.fuels import (
-    ANT_A,
-    ANT_B,
-    ANT_C,
+from spraysolver.materials.air import (
     C_CBRT_DIFF_VOLUME,
     C_CP,
     C_K_REF,
@@ -78,6 +73,12 @@ from spraysolver.spray.fuels import (
     C_T_K,
     C_T_MU,
     C_W,
+    R_UNIVERSAL,
+)
+from spraysolver.materials.fuels import (
+    ANT_A,
+    ANT_B,
+    ANT_C,
     CBRT_DIFF_VOLUME,
     CLAUSIUS_A,
     CP_L0,
@@ -99,6 +100,7 @@ from spraysolver.spray.fuels import (
     W_V,
     WATSON_N,
 )
+from spraysolver.spray.droplet import X_MAX
 from spraysolver.spray.parcels import ALIVE, DEAD
 
 KINK_MARGIN = 0.5
@@ -110,7 +112,7 @@ CHUNK = 16384
 streaming through memory (about 1.6x faster than whole arrays of 1e6 parcels)."""
 
 
-# --- fuel and film properties (``spraysolver.spray.fuels``), elementwise ------------------
+# --- fuel and film properties (``spraysolver.materials``), elementwise ------------------
 
 
 def density_exponent(T, fuel):
@@ -364,8 +366,25 @@ def _linear_axis(position, origin, inv_d, n):
     return k.astype(np.intp), t - k
 
 
-def parcel_step(W, thermo, S, inv_volume_dt, grid_args, x, y, u, v, d, T, count, status, dt,
-                fuel, carrier, chunk=CHUNK):  # fmt: skip
+def parcel_step(
+    W,
+    thermo,
+    S,
+    inv_volume_dt,
+    grid_args,
+    x,
+    y,
+    u,
+    v,
+    d,
+    T,
+    count,
+    status,
+    dt,
+    fuel,
+    carrier,
+    chunk=CHUNK,
+):
     """Advance every ``ALIVE`` parcel with ``d > 0`` by ``dt`` and add its exchanges to ``S``.
 
     Arguments as ``parcel_step_kernel`` (2D periodic, linear interpolation and deposition,
@@ -446,7 +465,8 @@ def _main() -> None:
     parser.add_argument("--steps", type=int, default=2)
     args = parser.parse_args()
     from spraysolver.bench.workloads import parcel_case
-    from spraysolver.spray.fuels import AIR, FUELS
+    from spraysolver.materials.air import AIR
+    from spraysolver.materials.fuels import FUELS
 
     gas, state, dt = parcel_case(args.nx, args.ny, args.n_parcels)
     S = np.zeros_like(gas.source)
@@ -455,8 +475,19 @@ def _main() -> None:
     fuel, carrier = FUELS["n-heptane"].params, AIR.params
     start = time.perf_counter()
     for _ in range(args.steps):
-        parcel_step(gas.W, gas.thermo, S, scale, grid_args, *(state[k] for k in "xyuvdT"),
-                    state["count"], state["status"], dt, fuel, carrier)  # fmt: skip
+        parcel_step(
+            gas.W,
+            gas.thermo,
+            S,
+            scale,
+            grid_args,
+            *(state[k] for k in "xyuvdT"),
+            state["count"],
+            state["status"],
+            dt,
+            fuel,
+            carrier,
+        )
         np.mod(state["x"], 1.0, out=state["x"])
         np.mod(state["y"], 1.0, out=state["y"])
     elapsed = time.perf_counter() - start

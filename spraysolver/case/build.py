@@ -9,7 +9,7 @@ constructors would make, so a refused value is a case-file error before anything
 Parcel numbers (docs/theory.md section 1): every cloud and every injector gets
 ``N(nx) = n_ref (nx / nx_ref)^(d + b)`` parcels (``spray.scaling.ScalingRule``). Random
 streams: cloud ``k`` draws from ``cloud_stream(seed, k)`` and injector ``k`` from
-``injector_stream(seed, k)`` (``spray.injection``), so adding an injector does not change
+``injector_stream(seed, k)`` (``spray.sampling``), so adding an injector does not change
 the parcels of the others.
 """
 
@@ -25,21 +25,15 @@ from spraysolver.gas.boundaries import BoundaryCondition
 from spraysolver.gas.solver import Gas
 from spraysolver.gas.thermo import Mixture
 from spraysolver.grid import Grid
+from spraysolver.materials.air import Carrier
+from spraysolver.materials.fuels import FUELS, Fuel, liquid_density
 from spraysolver.spray.droplet import resolve_models
-from spraysolver.spray.fuels import FUELS, Carrier, Fuel, liquid_density
-from spraysolver.spray.injection import (
-    UNIFORM,
-    FourierProfile,
-    InitialCloud,
-    Profile,
-    SizeDistribution,
-    TabulatedProfile,
-    cloud_stream,
-    injector_stream,
-    size_distribution,
-)
+from spraysolver.spray.injectors import InitialCloud
 from spraysolver.spray.models import INJECTOR
 from spraysolver.spray.parcels import boundary_codes, sides_from_gas
+from spraysolver.spray.profiles import Profile, profile
+from spraysolver.spray.sampling import cloud_stream, injector_stream
+from spraysolver.spray.sizes import SizeDistribution, size_distribution
 from spraysolver.spray.spray import Spray
 
 
@@ -89,9 +83,15 @@ def build(case: schema.Case) -> Built:
         spray = build_spray(case, fuel, grid, carrier, kinds)
         c = case.coupling
         coupler = Coupler(
-            gas, kinds, c.interpolation, c.deposition, c.bandwidth, c.bandwidth_unit,
-            c.splitting, c.two_way,
-        )  # fmt: skip
+            gas,
+            kinds,
+            c.interpolation,
+            c.deposition,
+            c.bandwidth,
+            c.bandwidth_unit,
+            c.splitting,
+            c.two_way,
+        )
     return Built(grid, mixture, carrier, gas, spray, coupler)
 
 
@@ -146,13 +146,10 @@ def build_size(size: schema.MonodisperseSize) -> SizeDistribution:
     return size_distribution(size.type, **params)
 
 
-def build_profile(profile: schema.UniformLoading) -> Profile:
-    """The loading profile of a ``profile_x``/``profile_y`` table."""
-    if profile.type == "fourier":
-        return FourierProfile(1.0, tuple(profile.cos), tuple(profile.sin))
-    if profile.type == "tabulated":
-        return TabulatedProfile(profile.values)
-    return UNIFORM
+def build_profile(table: schema.Loading) -> Profile:
+    """The loading profile of a ``profile_x``/``profile_y`` table: the registered profile
+    (``spray.models.PROFILE``) of its ``type``, built from the table's other keys."""
+    return profile(table.type, **table.model_dump(exclude={"type"}))
 
 
 def build_spray(
@@ -169,9 +166,11 @@ def build_spray(
         if inj.type == "volume":
             x, y = _region(inj, grid)
             where = {
-                "x_range": x, "y_range": y, "profile_x": build_profile(inj.profile_x),
+                "x_range": x,
+                "y_range": y,
+                "profile_x": build_profile(inj.profile_x),
                 "profile_y": build_profile(inj.profile_y),
-            }  # fmt: skip
+            }
         else:
             y_nozzle = inj.position[1] if dim == 2 else 0.5 * (grid.y0 + grid.y1)
             where = {"position": (inj.position[0], y_nozzle)}
@@ -192,7 +191,7 @@ def build_spray(
                 sampling=sampling,
                 dim=dim,
                 **where,
-            )  # fmt: skip
+            )
         )
     sides = boundary_codes(sides_from_gas(gas_kinds, cfg.walls), dim)
     codes = resolve_models(cfg.drag, cfg.heat, cfg.evaporation)
@@ -202,10 +201,18 @@ def build_spray(
         volume = (x[1] - x[0]) * ((y[1] - y[0]) if dim == 2 else 1.0)
         rho_l = fuel_density(fuel, cloud.T)
         initial_cloud = InitialCloud(
-            mass=cloud.loading * volume, size=build_size(cloud.size), rho_l=rho_l,
-            x_range=x, y_range=y, dim=dim, profile_x=build_profile(cloud.profile_x),
-            profile_y=build_profile(cloud.profile_y), u=cloud.u, v=cloud.v, T=cloud.T,
-        )  # fmt: skip
+            mass=cloud.loading * volume,
+            size=build_size(cloud.size),
+            rho_l=rho_l,
+            x_range=x,
+            y_range=y,
+            dim=dim,
+            profile_x=build_profile(cloud.profile_x),
+            profile_y=build_profile(cloud.profile_y),
+            u=cloud.u,
+            v=cloud.v,
+            T=cloud.T,
+        )
         spray.add(initial_cloud.sample(n, cloud_stream(case.seed, k), sampling))
     return spray
 

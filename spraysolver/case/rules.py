@@ -15,10 +15,10 @@ import sys
 
 import numpy as np
 
-from spraysolver.case.errors import ConfigError, _or_list, _short, allowed, toml_value
+from spraysolver.case.errors import ConfigError, allowed, or_list, short_text, toml_value
 from spraysolver.case.schema import (
-    _PERIODIC,
     MODEL_KEYS,
+    PERIODIC_SIDE,
     Case,
     Cloud,
     DensityWave,
@@ -30,7 +30,7 @@ from spraysolver.case.schema import (
     chosen_params,
     owners,
 )
-from spraysolver.gas.models import R_UNIVERSAL
+from spraysolver.materials.air import R_UNIVERSAL
 from spraysolver.spray.models import BYTES_PER_PARCEL
 
 BYTES_PER_CELL = 8 * 5 * 6
@@ -38,10 +38,12 @@ BYTES_PER_CELL = 8 * 5 * 6
 stage copy, output fields and slack)."""
 
 MAX_OUTPUTS = 100_000
-"""Most outputs a run may write. Each output opens, appends and closes ``fields.nc`` and
-rewrites the checkpoint: 15 ms for a 16-cell mesh on a local disk (measured on the 2-core
-development machine), so 1e5 outputs already cost 25 minutes of pure I/O and the files
-hold 1e5 records of HDF5 metadata; a finer ``output.interval`` is a mistake, not a study."""
+"""Most outputs a run may write. Each output writes a copy of ``fields.nc`` with the new
+record, renames it over the file (``output.FieldWriter``) and rewrites the checkpoint: at
+least 15 ms even for a 16-cell mesh on a local disk, and more as the file grows
+(``docs/performance.md``, "Publishing outputs"), so 1e5 outputs already cost hours of pure
+I/O and the files hold 1e5 records of HDF5 metadata; a finer ``output.interval`` is a
+mistake, not a study."""
 
 MAX_NESTING = 16
 """Deepest nesting of tables and arrays a case (or campaign) file may have: the deepest
@@ -104,7 +106,7 @@ def _check_extent(name: str, extent: list[float], cells: int) -> None:
     key = f"mesh.{name}"
     if not extent[1] > extent[0]:
         raise ConfigError(
-            "", key, f"must be [{name}0, {name}1] with {name}1 > {name}0 (got {_short(extent)})"
+            "", key, f"must be [{name}0, {name}1] with {name}1 > {name}0 (got {short_text(extent)})"
         )
     length = extent[1] - extent[0]
     if not math.isfinite(length) or not length / cells >= sys.float_info.min:
@@ -140,10 +142,11 @@ def check_consistency(case: Case) -> None:
     if need > 0.5 * have:
         count = "mesh.nx" if mesh.dim == 1 else "mesh.nx * mesh.ny"
         raise ConfigError(
-            "", "mesh.nx",
+            "",
+            "mesh.nx",
             f"{count} = {cells:.3g} cells need about {need / 2**30:.3g} GiB, more than half of "
             f"this machine's {have / 2**30:.1f} GiB; use fewer cells",
-        )  # fmt: skip
+        )
     if case.time.dt is not None and case.time.cfl is not None:
         raise ConfigError("", "time.dt", "give time.cfl or time.dt, not both")
     _check_outputs(case)
@@ -174,23 +177,24 @@ def output_bytes(case: Case) -> int:
 
 def _check_outputs(case: Case) -> None:
     """Refuse more than ``MAX_OUTPUTS`` outputs (the disk they need is checked against the
-    output directory before a run starts, ``spraysolver.cli``)."""
+    output directory before a run starts, ``spraysolver.outdir.check_disk``)."""
     n = outputs_of(case)
     if n > MAX_OUTPUTS:
         raise ConfigError(
-            "", "output.interval",
+            "",
+            "output.interval",
             f"time.end / output.interval = {case.time.end:g} / {case.output_interval:g} s "
             f"gives {n:.3g} outputs; at most {MAX_OUTPUTS} are allowed (each output costs "
             "about 15 ms of I/O even on a tiny mesh); use a larger interval",
-        )  # fmt: skip
+        )
 
 
 def _check_boundaries(case: Case) -> None:
     dim = case.mesh.dim
     pairs = [("x_low", "x_high")] + ([("y_low", "y_high")] if dim == 2 else [])
     for low, high in pairs:
-        a = getattr(case.boundary, low) or _PERIODIC
-        b = getattr(case.boundary, high) or _PERIODIC
+        a = getattr(case.boundary, low) or PERIODIC_SIDE
+        b = getattr(case.boundary, high) or PERIODIC_SIDE
         if (a.type == "periodic") != (b.type == "periodic"):
             raise ConfigError(
                 "",
@@ -276,10 +280,11 @@ def _check_region(
         domain = getattr(case.mesh, axis)
         if extent is not None and not domain[0] <= extent[0] < extent[1] <= domain[1]:
             raise ConfigError(
-                "", f"{key}.{axis}",
+                "",
+                f"{key}.{axis}",
                 f"must be [{axis}0, {axis}1] with {axis}1 > {axis}0 inside the domain "
-                f"{_short(domain)} (got {_short(extent)})",
-            )  # fmt: skip
+                f"{short_text(domain)} (got {short_text(extent)})",
+            )
 
 
 def _check_spray(case: Case) -> None:
@@ -331,9 +336,10 @@ def _check_spray(case: Case) -> None:
         nozzle = injector.position or []
         if not all(lo <= c <= hi for c, (lo, hi) in zip(nozzle, inside, strict=False)):
             raise ConfigError(
-                "", f"{key}.position",
-                f"must lie inside the domain (got {_short(injector.position)})",
-            )  # fmt: skip
+                "",
+                f"{key}.position",
+                f"must lie inside the domain (got {short_text(injector.position)})",
+            )
         if not any(c != 0.0 for c in injector.direction):
             raise ConfigError("", f"{key}.direction", "must not be zero")
         if injector.type != "cone" and "half_angle" in injector.model_fields_set:
@@ -355,20 +361,22 @@ def _check_spray(case: Case) -> None:
         parcels = rule.n_int(case.mesh.nx, dim)
     except (ValueError, OverflowError):
         raise ConfigError(
-            "", "parcels.n_ref",
+            "",
+            "parcels.n_ref",
             f"N(nx) = n_ref (nx / nx_ref)^(d + b) must be a finite number of parcels (got "
             f"n_ref = {rule.n_ref:g}, nx = {case.mesh.nx}, nx_ref = {rule.nx_ref}, "
             f"b = {rule.exponent_b(dim):g})",
-        ) from None  # fmt: skip
+        ) from None
     parcels *= len(spray.cloud) + len(spray.injector)
     need = parcels * BYTES_PER_PARCEL * 2
     have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     if need > 0.5 * have:
         raise ConfigError(
-            "", "parcels.n_ref",
+            "",
+            "parcels.n_ref",
             f"{parcels:.3g} parcels need about {need / 2**30:.3g} GiB, more than half of this "
             f"machine's {have / 2**30:.1f} GiB; use fewer parcels",
-        )  # fmt: skip
+        )
 
 
 def _check_parcels(case: Case) -> None:
@@ -403,15 +411,16 @@ def _check_params(case: Case, table: str) -> None:
             continue
         for param in registry.params():
             models = owners(registry, param.key)
-            names = _or_list([toml_value(m) for m in models])
+            names = or_list([toml_value(m) for m in models])
             given = param.key in holder.model_fields_set
             if getattr(holder, key) in models:
                 if not given and param.default is None:
                     field = type(holder).model_fields[param.key]
                     raise ConfigError(
-                        "", f"{table}.{param.key}",
+                        "",
+                        f"{table}.{param.key}",
                         f"required when {table}.{key} = {names} ({allowed(field)}, {param.units})",
-                    )  # fmt: skip
+                    )
             elif given:
                 raise ConfigError(
                     "", f"{table}.{param.key}", f"only allowed when {table}.{key} = {names}"
@@ -419,7 +428,7 @@ def _check_params(case: Case, table: str) -> None:
 
 
 def _check_size(size: object, key: str) -> None:
-    """A truncated distribution needs ``d_min < d_max`` (``injection.SizeDistribution``; the
+    """A truncated distribution needs ``d_min < d_max`` (``spray.sizes.SizeDistribution``; the
     schema already holds every diameter finite and > 0)."""
     d_min, d_max = getattr(size, "d_min", 0.0), getattr(size, "d_max", 1.0)
     if not d_min < d_max:
@@ -428,12 +437,12 @@ def _check_size(size: object, key: str) -> None:
 
 FOURIER_NODES = 4097
 """Points of [0, 1] at which a Fourier loading profile must be >= 0 (as
-``injection.FourierProfile`` checks it)."""
+``spray.profiles.FourierProfile`` checks it)."""
 
 
 def _check_profile(profile: object, key: str) -> None:
     """A Fourier profile ``1 + sum_k cos[k] cos(2 pi k xi) + sin[k] sin(2 pi k xi)`` stays >= 0
-    at ``FOURIER_NODES`` points (evaluated as ``injection.FourierProfile.pdf`` does, so the
+    at ``FOURIER_NODES`` points (evaluated as ``spray.profiles.FourierProfile.pdf`` does, so the
     two agree to the bit); a tabulated one is not all zero."""
     kind = profile.type
     if kind == "fourier":

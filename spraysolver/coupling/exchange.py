@@ -105,9 +105,18 @@ class Coupler:
             self._kernel = parcel_step_kernel(*self._schemes, spray.codes)
         droplet = (spray.fuel_params, spray.carrier_params, spray.model_params)
         inputs = StepInputs(
-            W, gas.thermo, S, 1.0 / (gas.grid.cell_volume * dt), gas.grid.geometry, self._bc,
-            self._h, dt, droplet, midpoint, self.lifetime_floor,
-        )  # fmt: skip
+            W,
+            gas.thermo,
+            S,
+            1.0 / (gas.grid.cell_volume * dt),
+            gas.grid.geometry,
+            self._bc,
+            self._h,
+            dt,
+            droplet,
+            midpoint,
+            self.lifetime_floor,
+        )
         self.lifetime = self._kernel.advance(p, gas.grid, inputs)
         new, delay = spray.inject(t, dt)
         if delay.size:

@@ -172,8 +172,19 @@ class ParcelStep:
         first = np.empty(n_chunks, dtype=np.int64)
         offsets = np.zeros(n_chunks + 1, dtype=np.int64)
         reach = row_reach(self.kind, inputs.h)
-        run_pieces(chunk_windows, n_chunks, parcels, inputs.g, inputs.bc, inputs.dt, delay,
-                   inputs.midpoint, reach, first, offsets[1:])  # fmt: skip
+        run_pieces(
+            chunk_windows,
+            n_chunks,
+            parcels,
+            inputs.g,
+            inputs.bc,
+            inputs.dt,
+            delay,
+            inputs.midpoint,
+            reach,
+            first,
+            offsets[1:],
+        )
         np.cumsum(offsets, out=offsets)
         return first, offsets
 
@@ -192,9 +203,7 @@ class ParcelStep:
                 first, offsets = self.windows(inputs, store.arrays, NO_DELAY)
             return self._step(inputs, store.arrays, NO_DELAY, first, offsets)
 
-    def __call__(
-        self, inputs: StepInputs, parcels: tuple, delay: np.ndarray = NO_DELAY
-    ) -> float:
+    def __call__(self, inputs: StepInputs, parcels: tuple, delay: np.ndarray = NO_DELAY) -> float:
         with threads_for(-(-parcels[0].shape[0] // CHUNK)):
             first, offsets = self.windows(inputs, parcels, delay)
             return self._step(inputs, parcels, delay, first, offsets)
@@ -205,10 +214,28 @@ class ParcelStep:
         windows = np.empty((N_SOURCES, self.window_rows, S.shape[2]))
         lifetimes = np.empty(first.size)
         run_pieces(
-            self._chunks, first.size, self.method, self.kind, W, thermo, windows, first,
-            offsets, inv_volume_dt, g, bc, h, parcels, dt, delay, droplet, midpoint, floor,
-            lifetimes, tasks_per_thread=TASKS_PER_THREAD,
-        )  # fmt: skip
+            self._chunks,
+            first.size,
+            self.method,
+            self.kind,
+            W,
+            thermo,
+            windows,
+            first,
+            offsets,
+            inv_volume_dt,
+            g,
+            bc,
+            h,
+            parcels,
+            dt,
+            delay,
+            droplet,
+            midpoint,
+            floor,
+            lifetimes,
+            tasks_per_thread=TASKS_PER_THREAD,
+        )
         run_pieces(add_windows, g.ny, S, windows, first, offsets, g)
         return float(lifetimes.min()) if first.size else np.inf
 
@@ -245,7 +272,18 @@ def _chunk_step_for(drag: int, heat: int, evaporation: int):
                 stop = min(start + BLOCK, n)
                 block = slice(start, stop)
                 sample_gas(
-                    method, W, thermo, g, bc, parcels, start, stop, dt, delay, midpoint, gas,
+                    method,
+                    W,
+                    thermo,
+                    g,
+                    bc,
+                    parcels,
+                    start,
+                    stop,
+                    dt,
+                    delay,
+                    midpoint,
+                    gas,
                     saved,
                 )
                 state = (u[block], v[block], d[block], T[block])
@@ -265,9 +303,7 @@ def _chunk_step_for(drag: int, heat: int, evaporation: int):
 
 
 @kernel
-def chunk_windows(
-    parcels, g, bc, dt, delay, midpoint, reach, first, rows, chunk_first, chunk_end
-):
+def chunk_windows(parcels, g, bc, dt, delay, midpoint, reach, first, rows, chunk_first, chunk_end):
     """The deposition window of the chunks ``chunk_first:chunk_end`` of ``CHUNK`` parcels:
     its first row
     ``first[c]`` and its number of rows ``rows[c]``, the interior rows within ``reach``
@@ -345,9 +381,7 @@ def sampling_position(x, y, u, v, dt, midpoint, g, bc):
 
 
 @kernel
-def sample_gas(
-    method, W, thermo, g, bc, parcels, start, stop, dt, delay, midpoint, gas, saved
-):
+def sample_gas(method, W, thermo, g, bc, parcels, start, stop, dt, delay, midpoint, gas, saved):
     """Step 1 for parcels ``start:stop``: the gas at each sampling position into ``gas``
     (``N_GAS`` rows; block index ``p - start``), the position, the state at t_n and the
     parcel's step ``parcel_dt`` into ``saved``. A parcel that is not stepped gets the gas at
@@ -401,8 +435,13 @@ def deposit_and_move(
             u[p], v[p], d[p], T[p] = saved[2, b], saved[3, b], saved[4, b], saved[5, b]
             continue
         mass = exchange[0, b] * inv_volume_dt
-        amounts = (mass, exchange[1, b] * inv_volume_dt, exchange[2, b] * inv_volume_dt,
-                   exchange[3, b] * inv_volume_dt, mass)  # fmt: skip
+        amounts = (
+            mass,
+            exchange[1, b] * inv_volume_dt,
+            exchange[2, b] * inv_volume_dt,
+            exchange[3, b] * inv_volume_dt,
+            mass,
+        )
         # components rho, rho u, rho v, rho E, rho Y; the weights are computed once
         deposit_parcel(kind, S, win, amounts, saved[0, b], saved[1, b], g, bc, h)
         dt_p = saved[7, b]

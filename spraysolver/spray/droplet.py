@@ -1,7 +1,7 @@
 """Single-droplet models (drag, heating, evaporation) and their stiff-stable time integrator.
 
 State of one droplet: velocity ``(u, v)`` (m s-1), diameter ``d`` (m), uniform temperature
-``T`` (K); its mass is ``m = rho_l(T) pi d^3 / 6`` (kg, ``rho_l`` from ``spray.fuels``). The
+``T`` (K); its mass is ``m = rho_l(T) pi d^3 / 6`` (kg, ``rho_l`` from ``materials.fuels``). The
 gas seen by the droplet (``rho_g`` kg m-3, ``u_g, v_g`` m s-1, ``T_g`` K, ``p`` Pa, vapour mass
 fraction ``Y_g``) is held fixed over a step.
 
@@ -114,18 +114,17 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from spraysolver import vecmath
 from spraysolver.jit import kernel
-from spraysolver.spray.fuels import (
-    C_W,
+from spraysolver.materials.air import C_W, N_CARRIER_PARAMS
+from spraysolver.materials.film import film_properties
+from spraysolver.materials.fuels import (
     CP_V,
     LN_RHO_B,
-    N_CARRIER_PARAMS,
     N_FUEL_PARAMS,
     T_CRIT,
     W_V,
     WATSON_N,
     density_exponent,
     density_from_exponent,
-    film_properties,
     latent_heat,
     liquid_density,
     liquid_heat_capacity,
@@ -353,7 +352,7 @@ def as_tuples(fuel, carrier):
     numba updates the reference count of an array (atomic instructions, which also stall the
     out-of-order pipeline) wherever it passes one to a function, inlined or not, and cannot
     prove most of these updates redundant. A tuple of numbers has no reference count, and
-    the ``spray.fuels`` kernels index either. The elements are read with literal indices (so
+    the ``materials.fuels`` kernels index either. The elements are read with literal indices (so
     that they are plain loads; ``numba.np.unsafe.ndarray.to_fixed_tuple`` copies through the
     stack and was slower); a new params slot needs one more element here.
     """
@@ -361,11 +360,47 @@ def as_tuples(fuel, carrier):
         raise ValueError("expected Fuel.params and Carrier.params")
     f, c = fuel, carrier
     return (
-        (f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10], f[11], f[12],
-         f[13], f[14], f[15], f[16], f[17], f[18], f[19], f[20], f[21], f[22], f[23], f[24],
-         f[25], f[26], f[27], f[28], f[29], f[30], f[31], f[32], f[33], f[34], f[35], f[36]),
+        (
+            f[0],
+            f[1],
+            f[2],
+            f[3],
+            f[4],
+            f[5],
+            f[6],
+            f[7],
+            f[8],
+            f[9],
+            f[10],
+            f[11],
+            f[12],
+            f[13],
+            f[14],
+            f[15],
+            f[16],
+            f[17],
+            f[18],
+            f[19],
+            f[20],
+            f[21],
+            f[22],
+            f[23],
+            f[24],
+            f[25],
+            f[26],
+            f[27],
+            f[28],
+            f[29],
+            f[30],
+            f[31],
+            f[32],
+            f[33],
+            f[34],
+            f[35],
+            f[36],
+        ),
         (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]),
-    )  # fmt: skip
+    )
 
 
 @kernel(inline="always")
@@ -535,6 +570,12 @@ def advance_droplets(
     """
     steps = np.full(count.size, dt, dtype=np.float64) if np.ndim(dt) == 0 else dt
     droplet_kernel(*(int(code) for code in codes))(
-        tuple(state), count, tuple(gas), np.ascontiguousarray(steps), fuel, carrier, model,
+        tuple(state),
+        count,
+        tuple(gas),
+        np.ascontiguousarray(steps),
+        fuel,
+        carrier,
+        model,
         exchange,
-    )  # fmt: skip
+    )

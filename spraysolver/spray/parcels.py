@@ -311,8 +311,18 @@ class Parcels:
         codes = sides if isinstance(sides, np.ndarray) else boundary_codes(sides, grid.dim)
         bounds = np.array([grid.x0, grid.x1, grid.y0, grid.y1])
         rho = self._rho(rho_l)
-        run_pieces(_boundaries, self.n, self.x, self.y, self.u, self.v, self.status, bounds,
-                   codes, grid.dim)  # fmt: skip
+        run_pieces(
+            _boundaries,
+            self.n,
+            self.x,
+            self.y,
+            self.u,
+            self.v,
+            self.status,
+            bounds,
+            codes,
+            grid.dim,
+        )
         return self.compact(rho)[1]
 
     # ------------------------------------------------------------------ cells

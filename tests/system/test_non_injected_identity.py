@@ -53,10 +53,23 @@ def digests(out: Path) -> dict[str, str]:
 def run_case(name: str, out: Path) -> dict[str, str]:
     sets = [arg for key in RUNS[name] for arg in ("--set", key)]
     subprocess.run(
-        [sys.executable, "-m", "spraysolver", "run", str(CASES / name), "--out", str(out),
-         "--quiet", "--threads", "1", *sets],
-        check=True, capture_output=True, env=os.environ.copy(),
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "spraysolver",
+            "run",
+            str(CASES / name),
+            "--out",
+            str(out),
+            "--quiet",
+            "--threads",
+            "1",
+            *sets,
+        ],
+        check=True,
+        capture_output=True,
+        env=os.environ.copy(),
+    )
     return digests(out)
 
 

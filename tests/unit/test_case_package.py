@@ -24,9 +24,9 @@ import sys
 from spraysolver.cli import main
 code = main(["validate", sys.argv[1]])
 loaded = sorted(m for m in sys.modules if m == "numba" or m.startswith(("numba.", "llvmlite")))
-physics = ("gas", "spray", "coupling")  # their __init__, registries and data are kernel-free
+physics = ("materials", "gas", "spray", "coupling")  # __init__, registries, data: no kernel
 kernels = sorted(m for m in sys.modules if m.count(".") == 2 and m.split(".")[1] in physics
-                 and not m.endswith((".models", ".scaling", ".fuel_library")))
+                 and not m.endswith((".models", ".scaling", ".air", ".fuel_library")))
 print(code, loaded, kernels)
 """
 
@@ -35,8 +35,10 @@ print(code, loaded, kernels)
 def test_validate_loads_no_numba_and_no_kernel(case):
     out = subprocess.run(
         [sys.executable, "-c", NO_NUMBA, str(CASES / case)],
-        capture_output=True, text=True, check=True,
-    ).stdout.splitlines()[-1]  # fmt: skip
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()[-1]
     assert out == "0 [] []"
 
 
@@ -84,11 +86,11 @@ def test_a_parameter_is_given_exactly_when_its_model_is_chosen():
         'case.toml: coupling.bandwidth: only allowed when coupling.deposition = "epanechnikov"'
     )
     assert _refusal(coupling={"bandwidth_unit": "m"}) == (
-        'case.toml: coupling.bandwidth_unit: only allowed when coupling.deposition = '
-        '"epanechnikov"'
+        'case.toml: coupling.bandwidth_unit: only allowed when coupling.deposition = "epanechnikov"'
     )
-    case = validate_case({**BASE, "spray": {**BASE["spray"], "evaporation": "d2-law",
-                                            "d2_rate": 1e-8}}, "case.toml")  # fmt: skip
+    case = validate_case(
+        {**BASE, "spray": {**BASE["spray"], "evaporation": "d2-law", "d2_rate": 1e-8}}, "case.toml"
+    )
     assert case.spray.model_params() == {"d2_rate": 1e-8}
     assert "d2_rate = 1e-08" in case.to_toml()
     assert "bandwidth" not in case.to_toml()
@@ -121,7 +123,7 @@ amplitudes = st.lists(st.floats(-1.5, 1.5, allow_nan=False), max_size=3)
 @settings(max_examples=200, deadline=None)
 @given(cos=amplitudes, sin=amplitudes)
 def test_the_fourier_rule_agrees_with_the_profile_it_guards(cos, sin):
-    from spraysolver.spray.injection import FourierProfile
+    from spraysolver.spray.profiles import FourierProfile
 
     try:
         FourierProfile(1.0, tuple(cos), tuple(sin))

@@ -50,10 +50,17 @@ def injected_case_dir(tmp: Path) -> Path:
 
 def solution(case_dir: Path, cfl: float, *overrides: str) -> dict[str, np.ndarray]:
     """Gas ``Y_vapor``, ``T`` (K) and ``u`` (m s-1) at ``END`` on 16 cells."""
-    case = load_case(case_dir, [
-        "mesh.nx=16", f"time.end={END}", f"time.cfl={cfl}", 'parcels.sampling="lattice"',
-        'parcels.rule="fixed-total"', *overrides,
-    ])  # fmt: skip
+    case = load_case(
+        case_dir,
+        [
+            "mesh.nx=16",
+            f"time.end={END}",
+            f"time.cfl={cfl}",
+            'parcels.sampling="lattice"',
+            'parcels.rule="fixed-total"',
+            *overrides,
+        ],
+    )
     sim = Simulation(case)
     sim.advance_to(END)
     W = sim.gas.interior(sim.gas.update_primitives())[:, 0]
@@ -65,7 +72,10 @@ def solution(case_dir: Path, cfl: float, *overrides: str) -> dict[str, np.ndarra
 def differences(runs: list[dict[str, np.ndarray]]) -> dict[str, list[float]]:
     """L2 norms of the successive differences of each field."""
     return {
-        name: [float(np.sqrt(np.mean((a[name] - b[name]) ** 2))) for a, b in zip(runs, runs[1:])]
+        name: [
+            float(np.sqrt(np.mean((a[name] - b[name]) ** 2)))
+            for a, b in zip(runs[:-1], runs[1:], strict=True)
+        ]
         for name in runs[0]
     }
 
@@ -89,8 +99,10 @@ def test_nearest_kernel_time_error_falls_with_the_parcel_number(tmp_path):
     case_dir = injected_case_dir(tmp_path)
     ratio = {}
     for n in (1024, 4096):
-        runs = [solution(case_dir, cfl, f"parcels.n_ref={n}", 'gas.reconstruction="first-order"')
-                for cfl in (0.25, 0.125)]  # fmt: skip
+        runs = [
+            solution(case_dir, cfl, f"parcels.n_ref={n}", 'gas.reconstruction="first-order"')
+            for cfl in (0.25, 0.125)
+        ]
         ratio[n] = differences(runs)
     for name in ("Y_vapor", "T"):
         fall = ratio[1024][name][0] / ratio[4096][name][0]

@@ -41,13 +41,15 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from spraysolver.gas.thermo import R_UNIVERSAL
-from spraysolver.spray import fuels as fl
+from spraysolver.materials import fuels as fl
+from spraysolver.materials.air import AIR, R_UNIVERSAL
+from spraysolver.materials.fuels import FUELS
 from spraysolver.spray.droplet import advance_droplets, resolve_models
-from spraysolver.spray.fuels import AIR, FUELS
-from spraysolver.spray.injection import InitialCloud, RosinRammler, cloud_stream
+from spraysolver.spray.injectors import InitialCloud
 from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import Parcels
+from spraysolver.spray.sampling import cloud_stream
+from spraysolver.spray.sizes import RosinRammler
 
 # ---------------------------------------------------------------------- the case
 X_CHAR, Q_RR = 50e-6, 3.0  # Rosin-Rammler X (m) and spread q of the mass distribution
@@ -180,9 +182,16 @@ class Stepper:
     def step(self, dt: float) -> np.ndarray:
         p = self.p
         advance_droplets(
-            (p.u, p.v, p.d, p.T), p.count, self.gas, dt, FUEL.params, AIR.params, CODES,
-            droplet_parameters({"d2_rate": K_D2}), self.exchange,
-        )  # fmt: skip
+            (p.u, p.v, p.d, p.T),
+            p.count,
+            self.gas,
+            dt,
+            FUEL.params,
+            AIR.params,
+            CODES,
+            droplet_parameters({"d2_rate": K_D2}),
+            self.exchange,
+        )
         return self.exchange
 
 
