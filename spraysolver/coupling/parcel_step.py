@@ -79,7 +79,7 @@ from spraysolver.spray.parcels import ALIVE, DEAD, Parcels
 from spraysolver.threads import run_pieces, threads_for
 
 BLOCK = 256
-"""Parcels per block: the block arrays (``N_GAS + N_SAVED + N_EXCHANGE`` rows, 36 KiB)
+"""Parcels per block: the block arrays (``N_GAS + N_SAVED + N_EXCHANGE`` rows, 38 KiB)
 fit in a 48 KiB L1 data cache, and the block is long enough for the per-block overheads to
 vanish next to 256 droplet steps."""
 N_GAS = 6
