@@ -1,6 +1,6 @@
 """Command-line front end of ``spraysolver.analysis.convergence``.
 
-    python postprocess/convergence.py DIR [--deterministic-order Q] [--bootstrap B]
+    python postprocess/convergence.py DIR [--deterministic-order Q] [--half-width W]
 
 is the same as ``spraysolver campaign report DIR``: it prints the error table and writes
 ``DIR/convergence.nc``, ``.csv`` and ``.png``. The analysis reads ``DIR/campaign.nc`` only.

@@ -9,6 +9,7 @@ checkpoint (``run --resume`` continues it).
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from pathlib import Path
@@ -106,6 +107,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0 (got {text!r})")
+    return value
+
+
 def _threads(text: str) -> str | int:
     if text == "auto":
         return text
@@ -156,11 +167,10 @@ def _campaign_parsers(verbs: argparse._SubParsersAction) -> None:
         help="order q of the deterministic error in the fit E^2 = A dx^2q + B dx^(1+b)",
     )
     report.add_argument(
-        "--bootstrap",
-        type=_positive_int,
-        default=2000,
-        metavar="B",
-        help="bootstrap resamples of the seeds for the order's confidence interval",
+        "--half-width",
+        type=_positive_float,
+        metavar="W",
+        help="also say how many seeds per level each order's 95 %% interval needs for +-W",
     )
     plan = sub.add_parser("plan", help="parcels and cost per level for a target order")
     plan.add_argument("dir", type=Path, metavar="DIR", help="a campaign output directory")
@@ -186,7 +196,7 @@ def _campaign(args: argparse.Namespace) -> int:
     if args.campaign_verb == "report":
         from spraysolver.campaign.report import report
 
-        return report(args.dir, args.deterministic_order, args.bootstrap)
+        return report(args.dir, args.deterministic_order, args.half_width)
     from spraysolver.campaign.plan import plan
 
     return plan(args)
@@ -237,6 +247,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
             args.local_cluster,
             progress,
             threads or "auto",
+            progress.note,
         )
     except CampaignInterrupted as stop:
         print(

@@ -1,6 +1,6 @@
 """Convergence analysis of a campaign, from ``DIR/campaign.nc`` alone (xarray, numpy, scipy).
 
-    python postprocess/convergence.py DIR [--deterministic-order Q] [--bootstrap B]
+    python postprocess/convergence.py DIR [--deterministic-order Q] [--half-width W]
 
 (also ``spraysolver campaign report DIR``) prints the error table and writes
 ``DIR/convergence.nc``, ``DIR/convergence.csv`` and ``DIR/convergence_<metric>.png``.
@@ -51,22 +51,25 @@ import csv
 import math
 import sys
 import warnings
-from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
+from scipy import stats
 from scipy.optimize import nnls
 
 GCI_SAFETY = 1.25
 """Roache's safety factor for a three-grid study."""
 CONFIDENCE = 0.95
 LEVEL_KEYS = ("mean_error", "bias", "bias_debiased", "error_std", "cell_std",
-              "deterministic_part", "statistical_part", "rms_error", "n_seeds")  # fmt: skip
+              "deterministic_part", "statistical_part", "rms_error", "n_seeds",
+              "error_ci_low", "error_ci_high")  # fmt: skip
 """Results per (metric, rule, level), in table order."""
-RULE_KEYS = ("observed_order", "order_ci_low", "order_ci_high", "theoretical_order",
-             "spread_order", "spread_ci_low", "spread_ci_high", "fit_A", "fit_B",
-             "richardson_order", "richardson_extrapolated", "gci_fine")  # fmt: skip
+RULE_KEYS = ("observed_order", "order_ci_low", "order_ci_high", "order_dof",
+             "theoretical_order", "spread_order", "spread_ci_low", "spread_ci_high",
+             "spread_dof", "fit_A", "fit_B", "richardson_order", "richardson_extrapolated",
+             "gci_fine")  # fmt: skip
 """Results per (metric, rule)."""
 
 
@@ -87,45 +90,133 @@ def observed_order(dx: np.ndarray, error: np.ndarray) -> float:
     return float(np.polyfit(np.log(dx[ok]), np.log(error[ok]), 1)[0])
 
 
-def _mean(draws: np.ndarray) -> np.ndarray:
-    return draws.mean(axis=1)
-
-
-def _spread(draws: np.ndarray) -> np.ndarray:
-    """``sqrt(sum d^2 / (n - 1))`` of deviations ``d``: the L2 ``cell_std`` they make."""
-    return np.sqrt(np.sum(draws**2, axis=1) / (draws.shape[1] - 1))
-
-
-def bootstrap_order(
-    dx: np.ndarray,
-    errors: np.ndarray,
-    resamples: int,
-    rng: np.random.Generator,
-    statistic: Callable[[np.ndarray], np.ndarray] = _mean,
-) -> tuple[float, float]:
-    """95 % percentile-bootstrap interval of the order of ``statistic`` (``errors``: levels
-    x seeds; by default the mean error, ``observed_order``).
-
-    Every resample draws, for every level independently, as many seeds as it has finite
-    values, with replacement, and refits the slope of the resampled statistic (vectorised
-    over the resamples: ``slope = sum (x - x_m)(y - y_m) / sum (x - x_m)^2``, ``x = log dx``,
-    ``y = log statistic``).
-    """
-    keep = [k for k, row in enumerate(errors) if np.isfinite(row).any()]
-    rows = [errors[k][np.isfinite(errors[k])] for k in keep]
-    if len(rows) < 2 or all(len(row) < 2 for row in rows):
-        return math.nan, math.nan
-    means = np.column_stack(
-        [statistic(row[rng.integers(0, len(row), (resamples, len(row)))]) for row in rows]
-    )
-    x = np.log(dx[keep])
+def _log_mean(values: np.ndarray) -> tuple[float, np.ndarray]:
+    """``log mean`` of one level's seeds and its leave-one-out values."""
+    n, total = values.size, values.sum()
     with _quiet():
-        y = np.log(np.where(means > 0, means, np.nan))
-    x = x - x.mean()
-    slopes = (y - y.mean(axis=1, keepdims=True)) @ x / (x @ x)
-    tail = 100 * (1 - CONFIDENCE) / 2
-    low, high = np.nanpercentile(slopes, [tail, 100 - tail])
-    return float(low), float(high)
+        return math.log(total / n) if total > 0 else math.nan, np.log((total - values) / (n - 1))
+
+
+def _log_spread(deviations: np.ndarray) -> tuple[float, np.ndarray]:
+    """``log cell_std`` of one level and its leave-one-out values, from the seeds' L2
+    deviations ``D_s`` from the ensemble mean: ``cell_std^2 = sum_s D_s^2 / (n - 1)``, and
+    without seed ``i`` the sum of squares about the new mean is exactly
+    ``sum_s D_s^2 - n / (n - 1) D_i^2`` (per cell, hence for the L2 norm), over ``n - 2``."""
+    n, squares = deviations.size, np.sum(deviations**2)
+    with _quiet():
+        left_out = 0.5 * np.log((squares - n / (n - 1) * deviations**2) / (n - 2))
+        return 0.5 * math.log(squares / (n - 1)) if squares > 0 else math.nan, left_out
+
+
+STATISTICS = {
+    "mean": (_log_mean, 2, lambda n: 1.0),
+    "spread": (_log_spread, 3, lambda n: (n - 2) / (n - 1)),
+}
+"""The statistics whose order gets an interval: the log of the mean error, and of the
+per-cell spread from the seeds' deviations; with the seeds a level needs for a jackknife
+and the factor that makes its variance unbiased. For the mean the jackknife variance is
+``s^2 / n`` exactly. For a sample variance it is biased: its expectation is ``(n - 1) /
+(n - 2)`` times the true variance ``2 sigma^4 / (n - 1)`` for normal samples (checked by
+simulation in ``tests/unit/test_convergence_analysis.py``), which made the spread's
+intervals over 4 seeds cover 0.98-0.99 instead of 0.95."""
+
+
+@dataclass(frozen=True)
+class OrderInterval:
+    """A least-squares order, its standard error and effective degrees of freedom."""
+
+    order: float
+    se: float
+    dof: float
+
+    def bounds(self, confidence: float = CONFIDENCE) -> tuple[float, float]:
+        """``order -+ t(dof) se``: the studentized interval."""
+        if not (np.isfinite(self.se) and self.dof > 0):
+            return math.nan, math.nan
+        half = stats.t.ppf(0.5 + confidence / 2, self.dof) * self.se
+        return self.order - half, self.order + half
+
+    def seeds_for(self, half_width: float, seeds: float) -> int | None:
+        """Seeds per level for an interval of ``+- half_width``, measured with ``seeds``: the
+        standard error falls like ``1 / sqrt(n)`` and the degrees of freedom grow like
+        ``n - 1``; ``None`` if the interval is undetermined."""
+        if not (np.isfinite(self.se) and self.dof > 0 and half_width > 0 and seeds > 1):
+            return None
+        for n in range(2, 10**6):
+            dof = self.dof * (n - 1) / (seeds - 1)
+            if (
+                stats.t.ppf(0.5 + CONFIDENCE / 2, dof) * self.se * math.sqrt(seeds / n)
+                <= half_width
+            ):
+                return n
+        return None
+
+
+def order_interval(dx: np.ndarray, rows: np.ndarray, statistic: str = "mean") -> OrderInterval:
+    """The order of ``statistic`` of ``rows`` (levels x seeds) against ``dx``, with a
+    studentized jackknife interval over seeds.
+
+    Per level ``k`` with ``n_k`` finite seeds, ``y_k = log statistic`` and its jackknife
+    variance ``v_k = (n_k - 1) / n_k sum_i (y_k(-i) - mean_i y_k(-i))^2`` (Efron & Tibshirani,
+    *An Introduction to the Bootstrap*, 1993, ch. 11), which sees the seeds as the only
+    independent samples, however correlated the cells of one seed are. The slope is
+    ``sum_k c_k y_k`` with ``c_k = (x_k - x_m) / sum (x - x_m)^2``, ``x = log dx``, so its
+    variance is ``sum c_k^2 v_k`` (levels use independent samples), with the Welch-
+    Satterthwaite degrees of freedom ``(sum c_k^2 v_k)^2 / sum (c_k^2 v_k)^2 / (n_k - 1)``
+    (Satterthwaite, Biometrics Bulletin 2, 1946); a spread's variance is first made
+    unbiased (``STATISTICS``). Measured coverage of the 95 % interval on replicated
+    synthetic campaigns: 0.94-0.96 for 4, 8 and 16 seeds, also when a seed's noise sits in
+    one to twenty smooth waves (``tests/unit/test_convergence_analysis.py``), where the
+    percentile bootstrap it replaces gave 0.75-0.76 for spreads over 4 seeds.
+    """
+    estimate, needed, unbiased = STATISTICS[statistic]
+    levels, values, variances, dofs = [], [], [], []
+    for k, row in enumerate(rows):
+        row = row[np.isfinite(row)]
+        if row.size < needed:
+            continue
+        y, left_out = estimate(row)
+        if not (np.isfinite(y) and np.isfinite(left_out).all()):
+            continue
+        levels.append(k)
+        values.append(y)
+        spread = np.sum((left_out - left_out.mean()) ** 2)
+        variances.append(unbiased(row.size) * (row.size - 1) / row.size * spread)
+        dofs.append(row.size - 1)
+    if len(levels) < 2:
+        return OrderInterval(math.nan, math.nan, math.nan)
+    x = np.log(dx[levels])
+    c = (x - x.mean()) / np.sum((x - x.mean()) ** 2)
+    parts = c**2 * np.array(variances)
+    variance = parts.sum()
+    dof = variance**2 / np.sum(parts**2 / np.array(dofs)) if variance > 0 else math.inf
+    return OrderInterval(float(c @ np.array(values)), math.sqrt(variance), float(dof))
+
+
+def level_interval(row: np.ndarray) -> tuple[float, float]:
+    """95 % interval of the mean error of one level: ``mean -+ t(n - 1) s / sqrt(n)``."""
+    row = row[np.isfinite(row)]
+    if row.size < 2:
+        return math.nan, math.nan
+    half = stats.t.ppf(0.5 + CONFIDENCE / 2, row.size - 1) * row.std(ddof=1) / math.sqrt(row.size)
+    return float(row.mean() - half), float(row.mean() + half)
+
+
+THEORY_LONG_NAME = "where theoretical_order comes from"
+PAPER = "paper: min((1 + b)/2, q), the transient spread order of Schmidt & Bedford (2018)"
+
+
+def theoretical_order(ds: xr.Dataset, rule: str, b: float, q: float) -> tuple[float, str]:
+    """The order a rule's error is expected to reach and where that comes from: the spread
+    order the rule was built for (``expected_order`` of ``campaign.nc``: a target-order or
+    adaptive rule's target, or a planned rule's) capped at ``q``, else the paper's
+    ``min((1 + b) / 2, q)`` (``docs/theory.md`` section 1)."""
+    if "expected_order" in ds:
+        expected = float(ds["expected_order"].sel(rule=rule))
+        if np.isfinite(expected):
+            source = str(ds["expected_source"].sel(rule=rule).item())
+            return min(expected, q), f"{source}, capped at q"
+    return min((1 + b) / 2, q), PAPER
 
 
 def fit_error_model(dx: np.ndarray, mse: np.ndarray, q: float, b: float) -> tuple[float, float]:
@@ -170,16 +261,16 @@ def metric_names(ds: xr.Dataset) -> list[str]:
     ]
 
 
-def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0) -> xr.Dataset:
+def analyse(ds: xr.Dataset, q: float = 2.0) -> xr.Dataset:
     """The convergence dataset of a campaign (see the module docstring for the formulas)."""
     metrics = metric_names(ds)
     rules = [str(r) for r in ds["rule"].values]
     dx = np.asarray(ds["dx"].values, float)
-    rng = np.random.default_rng(seed)
     shape3, shape2 = (len(metrics), len(rules), len(dx)), (len(metrics), len(rules))
     per_level = {k: np.full(shape3, np.nan) for k in LEVEL_KEYS}
     per_rule = {k: np.full(shape2, np.nan) for k in RULE_KEYS}
     notes = np.full(shape2, "", dtype=object)
+    sources = np.full(len(rules), "", dtype=object)
     for m, name in enumerate(metrics):
         for r, rule in enumerate(rules):
             errors = np.asarray(ds[name].sel(rule=rule).values, float)  # (nx, seed)
@@ -200,15 +291,18 @@ def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0
                 lv["bias_debiased"][m, r] = np.sqrt(np.maximum(lv["bias"][m, r] ** 2 - noise, 0))
             lv["deterministic_part"][m, r] = np.sqrt(A * dx ** (2 * q))
             lv["statistical_part"][m, r] = np.sqrt(B * dx ** (1 + b))
-            low, high = bootstrap_order(dx, errors, resamples, rng)
-            spread_low = spread_high = math.nan
+            lv["error_ci_low"][m, r], lv["error_ci_high"][m, r] = np.array(
+                [level_interval(row) for row in errors]
+            ).T
+            order = order_interval(dx, errors)
+            low, high = order.bounds()
+            spread = OrderInterval(math.nan, math.nan, math.nan)
             deviation = f"{name}_deviation"
             if deviation in ds and ds[name].attrs["norm"] == "L2":
                 deviations = np.asarray(ds[deviation].sel(rule=rule).values, float)
-                deviations[n < 2] = np.nan  # a spread needs two seeds
-                spread_low, spread_high = bootstrap_order(
-                    dx, deviations, resamples, rng, statistic=_spread
-                )
+                spread = order_interval(dx, deviations, "spread")
+            spread_low, spread_high = spread.bounds()
+            theory, sources[r] = theoretical_order(ds, rule, b, q)
             with _quiet():
                 functional = np.nanmean(ds[f"{name}_functional"].sel(rule=rule).values, axis=1)
             p, f_ext, gci, note = richardson(dx, functional)
@@ -216,10 +310,12 @@ def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0
                 "observed_order": observed_order(dx, mean),
                 "order_ci_low": low,
                 "order_ci_high": high,
-                "theoretical_order": min((1 + b) / 2, q),
+                "order_dof": order.dof,
+                "theoretical_order": theory,
                 "spread_order": observed_order(dx, lv["cell_std"][m, r]),
                 "spread_ci_low": spread_low,
                 "spread_ci_high": spread_high,
+                "spread_dof": spread.dof,
                 "fit_A": A,
                 "fit_B": B,
                 "richardson_order": p,
@@ -240,15 +336,19 @@ def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0
         "deterministic_part": "sqrt(A dx^(2q)) of the fit E^2 = A dx^(2q) + B dx^(1+b)",
         "statistical_part": "sqrt(B dx^(1+b)) of the fit E^2 = A dx^(2q) + B dx^(1+b)",
         "n_seeds": "seeds with a finite error",
+        "error_ci_low": "lower end of the 95 % interval of mean_error, mean - t(n-1) s/sqrt(n)",
+        "error_ci_high": "upper end of the 95 % interval of mean_error, mean + t(n-1) s/sqrt(n)",
     }
     rule_attrs = {
         "observed_order": "least-squares slope of log mean_error vs log dx",
-        "order_ci_low": "lower end of the 95 % percentile-bootstrap interval of the order",
-        "order_ci_high": "upper end of the 95 % percentile-bootstrap interval of the order",
-        "theoretical_order": "min((1 + b)/2, q), docs/theory.md",
+        "order_ci_low": "lower end of the 95 % studentized jackknife interval of the order",
+        "order_ci_high": "upper end of the 95 % studentized jackknife interval of the order",
+        "order_dof": "effective degrees of freedom of the order's interval (Satterthwaite)",
+        "theoretical_order": "the order expected; theory_source says where it comes from",
         "spread_order": "least-squares slope of log cell_std vs log dx (statistical error)",
-        "spread_ci_low": "lower end of the 95 % bootstrap interval of the spread order (L2)",
-        "spread_ci_high": "upper end of the 95 % bootstrap interval of the spread order (L2)",
+        "spread_ci_low": "lower end of the 95 % jackknife interval of the spread order (L2)",
+        "spread_ci_high": "upper end of the 95 % jackknife interval of the spread order (L2)",
+        "spread_dof": "effective degrees of freedom of the spread order's interval",
         "fit_A": "A of E^2 = A dx^(2q) + B dx^(1+b) (metric units^2 m^-2q)",
         "fit_B": "B of E^2 = A dx^(2q) + B dx^(1+b) (metric units^2 m^-(1+b))",
         "richardson_order": "order p of the ensemble-mean functional, three finest levels",
@@ -263,6 +363,7 @@ def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0
         {k: (("metric", "rule"), v, {"long_name": rule_attrs[k]}) for k, v in per_rule.items()}
     )
     data["richardson_note"] = (("metric", "rule"), notes.astype(str), {"long_name": "why NaN"})
+    data["theory_source"] = (("rule",), sources.astype(str), {"long_name": THEORY_LONG_NAME})
     data["metric_units"] = (("metric",), np.array(units, dtype=str), {"long_name": "units"})
     out = xr.Dataset(
         data,
@@ -277,8 +378,7 @@ def analyse(ds: xr.Dataset, q: float = 2.0, resamples: int = 2000, seed: int = 0
         "Conventions": "CF-1.10",
         "title": "convergence analysis of " + str(ds.attrs.get("title", "a campaign")),
         "deterministic_order_q": q,
-        "bootstrap_resamples": resamples,
-        "bootstrap_rng_seed": seed,
+        "interval_method": "studentized jackknife over seeds, Satterthwaite degrees of freedom",
         "confidence": CONFIDENCE,
         "source": "spraysolver.analysis.convergence (spraysolver campaign report)",
     }
@@ -293,22 +393,27 @@ def _quiet():
         yield
 
 
-def table(conv: xr.Dataset) -> str:
-    """The human-readable table: one block per metric, one row per rule and level."""
-    lines = ["bias* = bias with the ensemble-mean noise removed (L2 metrics)"]
+def table(conv: xr.Dataset, half_width: float | None = None) -> str:
+    """The human-readable table: one block per metric, one row per rule and level; with
+    ``half_width``, the seeds per level each order's interval would need for ``+-`` it."""
+    lines = [
+        "bias* = bias with the ensemble-mean noise removed (L2 metrics); [low, high]: 95 %"
+        " intervals (studentized over seeds)"
+    ]
     for metric in conv["metric"].values:
         c = conv.sel(metric=metric)
         q = conv.attrs["deterministic_order_q"]
         lines.append(f"{metric} ({c['metric_units'].item()}); q = {q}")
         lines.append(
-            f"  {'rule':<14}{'nx':>6}{'mean err':>11}{'bias':>11}{'bias*':>11}{'err std':>11}"
-            f"{'cell std':>11}{'determ.':>11}{'statist.':>11}{'seeds':>6}"
+            f"  {'rule':<14}{'nx':>6}{'mean err':>11}{'err low':>11}{'err high':>11}"
+            f"{'bias':>11}{'bias*':>11}{'err std':>11}{'cell std':>11}{'determ.':>11}"
+            f"{'statist.':>11}{'seeds':>6}"
         )
+        columns = ("mean_error", "error_ci_low", "error_ci_high", *LEVEL_KEYS[1:7])
         for rule in conv["rule"].values:
             cr = c.sel(rule=rule)
             for k, nx in enumerate(conv["nx"].values):
-                row = [cr[v].values[k] for v in LEVEL_KEYS[:7]]
-                cells = "".join(f"{v:>11.4g}" for v in row)
+                cells = "".join(f"{cr[v].values[k]:>11.4g}" for v in columns)
                 lines.append(f"  {rule:<14}{nx:>6}{cells}{int(cr['n_seeds'].values[k]):>6}")
             order = (
                 f"  {rule:<14}order {cr['observed_order'].item():.3g} "
@@ -325,7 +430,26 @@ def table(conv: xr.Dataset) -> str:
             else:
                 order += f"Richardson: {cr['richardson_note'].item()}"
             lines.append(order)
+            lines.append(f"  {'':<14}theory from {cr['theory_source'].item()}")
+            if half_width is not None:
+                lines.append(f"  {'':<14}{_seeds_line(cr, half_width)}")
     return "\n".join(lines)
+
+
+def _seeds_line(cr: xr.Dataset, half_width: float) -> str:
+    """How many seeds per level the order and spread order need for ``+- half_width``."""
+    seeds = float(np.nanmax(cr["n_seeds"].values))
+    parts = []
+    for name, key in (("order", "order"), ("spread order", "spread")):
+        low, high = cr[f"{key}_ci_low"].item(), cr[f"{key}_ci_high"].item()
+        dof = cr[f"{key}_dof"].item()
+        if not (np.isfinite(low) and np.isfinite(high)):
+            parts.append(f"{name}: undetermined")
+            continue
+        se = (high - low) / 2 / stats.t.ppf(0.5 + CONFIDENCE / 2, dof)
+        n = OrderInterval(0.5 * (low + high), se, dof).seeds_for(half_width, seeds)
+        parts.append(f"{name}: {n if n is not None else 'more than 1e6'} seeds")
+    return f"for +-{half_width:g}: " + ", ".join(parts) + f" per level (measured with {seeds:g})"
 
 
 def write_csv(conv: xr.Dataset, path: Path) -> None:
@@ -398,7 +522,9 @@ def plot(conv: xr.Dataset, out: Path) -> list[Path]:
     return paths
 
 
-def report(directory: Path, q: float = 2.0, resamples: int = 2000) -> tuple[str, list[Path]]:
+def report(
+    directory: Path, q: float = 2.0, half_width: float | None = None
+) -> tuple[str, list[Path]]:
     """Analyse ``directory/campaign.nc``; write the outputs; return the table and paths."""
     path = Path(directory) / "campaign.nc"
     if not path.is_file():
@@ -410,12 +536,12 @@ def report(directory: Path, q: float = 2.0, resamples: int = 2000) -> tuple[str,
         raise InputError(path, f"cannot be read as netCDF ({err})") from None
     if not {"rule", "nx", "seed"} <= set(ds.dims) or not metric_names(ds):
         raise InputError(path, "not a spraysolver campaign file (no metrics on rule, nx, seed)")
-    conv = analyse(ds, q, resamples)
+    conv = analyse(ds, q)
     out = Path(directory)
     nc, csv_path = out / "convergence.nc", out / "convergence.csv"
     conv.to_netcdf(nc)
     write_csv(conv, csv_path)
-    return table(conv), [nc, csv_path, *plot(conv, out)]
+    return table(conv, half_width), [nc, csv_path, *plot(conv, out)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -423,10 +549,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dir", type=Path, metavar="DIR")
     parser.add_argument("--deterministic-order", type=float, default=2.0, metavar="Q")
-    parser.add_argument("--bootstrap", type=int, default=2000, metavar="B")
+    parser.add_argument("--half-width", type=float, metavar="W")
     args = parser.parse_args(argv)
     try:
-        text, paths = report(args.dir, args.deterministic_order, args.bootstrap)
+        if args.half_width is not None and not args.half_width > 0:
+            raise InputError(Path("--half-width"), f"must be > 0 (got {args.half_width})")
+        text, paths = report(args.dir, args.deterministic_order, args.half_width)
     except InputError as err:
         print(f"convergence.py: error: {err}", file=sys.stderr)
         return 2

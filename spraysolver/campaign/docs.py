@@ -39,7 +39,7 @@ per rule and level, and measures the error against a finer, better-sampled refer
 
     spraysolver campaign run CAMPAIGN.toml [--out DIR] [--workers N] [--threads N|auto]
                              [--scheduler ADDRESS | --local-cluster]
-    spraysolver campaign report DIR [--deterministic-order Q] [--bootstrap B]
+    spraysolver campaign report DIR [--deterministic-order Q] [--half-width W]
     spraysolver campaign plan DIR --order P [--target-error E] [--at-nx NX] [--levels NX ...]
 
 The file is checked like a case file before anything runs: unknown keys, wrong types and

@@ -34,7 +34,7 @@ import xarray as xr
 from spraysolver import __version__
 from spraysolver.campaign import metrics
 from spraysolver.campaign.jobs import CAMPAIGN_NC, Job
-from spraysolver.campaign.schema import Campaign, Metric, seed_list
+from spraysolver.campaign.schema import ADAPTIVE, Campaign, Metric, ParcelRule, seed_list
 from spraysolver.case.errors import toml_value
 from spraysolver.case.load import load_case
 from spraysolver.case.schema import Case
@@ -192,22 +192,33 @@ class _Table:
         data["n_parcels_end"] = (
             dims3, self.n_end, {"units": "1", "long_name": "parcels at the end"}
         )  # fmt: skip
+        cells = _cells(self.levels, base)
+        for r, rule in enumerate(self.campaign.rule):
+            if rule.rule == ADAPTIVE:  # the b of its decisions, fitted: ppc ~ dx^-b
+                ok = np.isfinite(self.n_target[r])
+                self.exponent_b[r] = np.nan
+                if ok.sum() >= 2:
+                    ppc = self.n_target[r, ok] / cells[ok]
+                    dx = 1.0 / np.asarray(self.levels, float)[ok]
+                    self.exponent_b[r] = -np.polyfit(np.log(dx), np.log(ppc), 1)[0]
         data["exponent_b"] = (
-            ("rule",), self.exponent_b, {"units": "1", "long_name": "b of ppc ~ dx^-b"}
+            ("rule",), self.exponent_b,
+            {"units": "1", "long_name": "b of ppc ~ dx^-b (adaptive: fitted to its levels)"},
+        )  # fmt: skip
+        expected = [_expected_order(rule) for rule in self.campaign.rule]
+        data["expected_order"] = (
+            ("rule",), np.array([e for e, _ in expected], float),
+            {"units": "1", "long_name": "spread order the rule is built for (NaN: none given)"},
+        )  # fmt: skip
+        data["expected_source"] = (
+            ("rule",), np.array([w for _, w in expected], dtype=object),
+            {"long_name": "where expected_order comes from"},
         )  # fmt: skip
         data["n_parcels_target"] = (
             dims2, self.n_target,
             {"units": "1", "long_name": "parcels the rule asks for, all sources"},
         )  # fmt: skip
-        levels_arr = np.array(self.levels, np.int64)
-        ny_factor = 1 if base.mesh.dim == 1 else base.mesh.ny / base.mesh.nx
-        data["n_cells"] = (
-            ("nx",),
-            (levels_arr * levels_arr * ny_factor).astype(np.int64)
-            if base.mesh.dim == 2
-            else levels_arr,
-            {"units": "1", "long_name": "cells of the mesh"},
-        )
+        data["n_cells"] = (("nx",), cells, {"units": "1", "long_name": "cells of the mesh"})
         return data
 
     def coordinates(self, length: float) -> dict[str, tuple]:
@@ -227,6 +238,28 @@ class _Table:
                 {"units": "m", "long_name": "cell size"},
             ),
         }
+
+
+def _cells(levels: list[int], base: Case) -> np.ndarray:
+    """Cells of the mesh of each level (2D: ``mesh.ny`` scaled like ``nx``)."""
+    nx = np.array(levels, np.int64)
+    if base.mesh.dim == 1:
+        return nx
+    return (nx * nx * base.mesh.ny // base.mesh.nx).astype(np.int64)
+
+
+def _expected_order(rule: ParcelRule) -> tuple[float, str]:
+    """The spread order a rule is built for and where it comes from; NaN when it names
+    none (the analysis then shows the paper's ``(1 + b) / 2``)."""
+    if rule.rule == "target-order":
+        return float(rule.order), "target-order rule: order p, b = 2p - 1"
+    if rule.rule == ADAPTIVE:
+        if rule.order is not None:
+            return float(rule.order), "adaptive rule: its target order"
+        return float("nan"), ""
+    if rule.expected_order is not None:
+        return float(rule.expected_order), "expected_order of the rule (a plan's target)"
+    return float("nan"), ""
 
 
 def _paired(

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from spraysolver.campaign.schema import Campaign, ParcelRule, run_overrides, seed_list
+from spraysolver.campaign.schema import ADAPTIVE, Campaign, ParcelRule, run_overrides, seed_list
 from spraysolver.case.errors import toml_value
 from spraysolver.case.load import load_case
 from spraysolver.outdir import completed
@@ -56,23 +56,38 @@ class JobResult:
     wall_time_s: float = 0.0
     signal: int = 0
     """For ``interrupted``: the signal that stopped the run."""
+    seconds_left: float | None = None
+    """The estimated wall time to the end of the runs under way when it finished (s)."""
 
 
-def jobs_of(campaign: Campaign, case_dir: Path, out: Path) -> list[Job]:
-    """Every run of the campaign, reference runs first (the metrics need them all)."""
+Decided = dict[str, dict[int, float]]
+"""Per adaptive rule, the parcels per source decided so far for each level
+(``campaign.adaptive``)."""
+
+
+def jobs_of(
+    campaign: Campaign, case_dir: Path, out: Path, decided: Decided | None = None
+) -> list[Job]:
+    """Every run of the campaign, reference runs first (the metrics need them all); of an
+    adaptive rule, the runs of the levels ``decided`` has parcels for."""
     base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
     mesh = base.mesh
     ref = campaign.reference
+    decided = decided or {}
 
-    def make(group: str, rule: ParcelRule, nx: int, seed: int) -> Job:
-        sets = run_overrides(campaign, rule, nx, seed, mesh.dim, mesh.nx, mesh.ny)
+    def make(group: str, rule: ParcelRule, nx: int, seed: int, n: float | None = None) -> Job:
+        sets = run_overrides(campaign, rule, nx, seed, mesh.dim, mesh.nx, mesh.ny, n)
         where = out / group / rule.name / f"nx{nx}" / f"seed{seed}"
         return Job(group, rule.name, nx, seed, str(case_dir), tuple(sets), str(where))
 
     jobs = [make("reference", ref, ref.nx, s) for s in seed_list(ref)]
     for rule in campaign.rule:
         for nx in rule.levels or campaign.levels:
-            jobs += [make("runs", rule, nx, s) for s in seed_list(campaign)]
+            if rule.rule != ADAPTIVE:
+                jobs += [make("runs", rule, nx, s) for s in seed_list(campaign)]
+            elif nx in decided.get(rule.name, {}):
+                n = decided[rule.name][nx]
+                jobs += [make("runs", rule, nx, s, n) for s in seed_list(campaign)]
     return jobs
 
 

@@ -104,5 +104,12 @@ def ensemble_statistics(samples: list[np.ndarray], reference: np.ndarray, kind: 
     errors = [norm(s - reference, kind) for s in stack]
     deviations = [norm(s - mean, kind) for s in stack]
     bias = norm(mean - reference, kind)
-    spread = norm(stack.std(axis=0, ddof=1), kind) if len(stack) > 1 else float("nan")
+    spread = cell_spread(stack, kind)
     return {"error": errors, "bias": bias, "cell_std": spread, "deviation": deviations}
+
+
+def cell_spread(samples: np.ndarray | list[np.ndarray], kind: str) -> float:
+    """Norm of the per-cell standard deviation over the samples (``ddof = 1``), the spread
+    of an ensemble; NaN for one sample."""
+    stack = np.stack(samples)
+    return norm(stack.std(axis=0, ddof=1), kind) if len(stack) > 1 else float("nan")

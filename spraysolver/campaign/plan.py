@@ -199,7 +199,7 @@ def plan(args: argparse.Namespace) -> int:
         f" steps = {k:.3g} x nx; parcels in flight = {occupancy[rule]:.3g} x N"
     )
     print(f"{'nx':>8}{'spread':>12}{'ppc':>12}{'parcels':>14}{'steps':>10}{'s/run':>12}")
-    total, undetermined = 0.0, []
+    total, undetermined, sparse = 0.0, [], []
     for nx in levels:
         h = length / nx
         s = target * (h / dx_at) ** args.order
@@ -214,16 +214,25 @@ def plan(args: argparse.Namespace) -> int:
         figure = f"{wall:.3g}" if guess.determined else f"{wall:.3g} (?)"
         if not guess.determined:
             undetermined.append((nx, guess))
+        if n_ppc < 1:
+            sparse.append((nx, n_ppc, parcels))
         print(f"{nx:>8}{s:>12.4g}{n_ppc:>12.4g}{parcels:>14.4g}{steps:>10.0f}{figure:>12}")
     n_ref = spread.ppc(dx_at, target) * cells_per_nx * at**dim / sources
     print(
         f'as a rule: rule = "power", exponent = {b:.4g}, n_ref = {n_ref:.4g}, '
-        f"nx_ref = {at}  (per source, {sources} source(s))"
+        f"nx_ref = {at}, expected_order = {args.order:g}  (per source, {sources} source(s))"
     )
     print(
         f"estimated cost: {total:.3g} s of one core for {seeds} seed(s) per level"
         f" ({total / 3600:.3g} core-hours)"
     )
+    for nx, n_ppc, parcels in sparse:
+        print(
+            f"warning: nx = {nx} would get {n_ppc:.3g} parcels per cell ({parcels:.3g} in the"
+            " whole domain): fewer than one per cell, where the spread model was not measured"
+            " and most cells see no parcel; start the levels finer or ask for a smaller order",
+            file=sys.stderr,
+        )
     for nx, guess in undetermined:
         why = (
             f"{guess.unmeasured:.0%} of its work is of a kind the pilot did not measure"

@@ -12,7 +12,7 @@ from spraysolver.analysis import convergence
 from spraysolver.case.errors import BadInput
 
 
-def report(directory: Path, q: float, resamples: int) -> int:
+def report(directory: Path, q: float, half_width: float | None) -> int:
     """Print the convergence table of ``directory`` and the files written; exit status.
     A metric that is NaN in every completed run is refused (exit 2, one line): there is
     no convergence to report for it."""
@@ -28,7 +28,7 @@ def report(directory: Path, q: float, resamples: int) -> int:
         if undefined:
             raise BadInput(path, "", f"metric {undefined[0]}; nothing to report for it")
     try:
-        text, paths = convergence.report(directory, q, resamples)
+        text, paths = convergence.report(directory, q, half_width)
     except convergence.InputError as err:
         raise BadInput(err.path, "", err.message) from None
     print(text)

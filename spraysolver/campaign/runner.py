@@ -17,6 +17,7 @@ import sys
 import threading
 import time as wallclock
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from multiprocessing.connection import wait
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from spraysolver.campaign import cost
 from spraysolver.campaign.jobs import Job, JobResult, is_done, jobs_of
 from spraysolver.campaign.schedule import Planned, Schedule, duration
 from spraysolver.campaign.schema import Campaign
-from spraysolver.case.errors import BadInput
+from spraysolver.case.errors import BadInput, toml_value
 from spraysolver.case.load import load_case
 from spraysolver.case.rules import output_bytes
 from spraysolver.dirlock import DirectoryLock
@@ -353,6 +354,7 @@ def run_campaign(
     local_cluster: bool = False,
     report: Callable[[JobResult, int, int, float | None], None] | None = None,
     threads: int | str | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> list[JobResult]:
     """Run every job not already done, then write ``out/campaign.nc``; return all results.
 
@@ -364,37 +366,64 @@ def run_campaign(
     (``spraysolver.dirlock``): a second campaign or run there is refused. SIGINT or SIGTERM
     in the main thread raises ``CampaignInterrupted`` once the running runs have
     checkpointed and stopped; completed runs stay valid, and calling this again continues.
+    An adaptive rule's levels run one after the other (``campaign.adaptive``): the runs are
+    executed in passes, each pass adding the levels decided from the previous one;
+    ``note(line)`` receives the adaptive rules' plans and decisions.
     """
+    from spraysolver.campaign.adaptive import AdaptiveRules
     from spraysolver.campaign.gather import write_campaign_nc
-    from spraysolver.threads import usable_cores
+    from spraysolver.campaign.schema import run_count
 
     threads = campaign.threads if threads is None else threads
     fixed = None if threads == "auto" else int(threads)
     out.mkdir(parents=True, exist_ok=True)
     with DirectoryLock(out, "campaign"), _RaiseOnSignal():
-        jobs = jobs_of(campaign, case_dir, out)
-        results: list[JobResult] = []
-        pending = []
-        for job in jobs:
-            if is_done(job):
-                results.append(JobResult(job.label, "skipped"))
+        base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
+        adaptive = AdaptiveRules(campaign, base, note or (lambda line: None))
+        total = run_count(campaign)
+        results: dict[str, JobResult] = {}
+        while True:  # one pass, and one more per decided level of an adaptive rule
+            jobs = jobs_of(campaign, case_dir, out, adaptive.decided)
+            new = [job for job in jobs if job.label not in results]
+            for result in _run_pending(new, out, workers, scheduler, local_cluster, fixed):
+                results[result.label] = result
                 if report is not None:
-                    report(results[-1], len(results), len(jobs), None)
-            else:
-                pending.append(job)
-        check_disk(pending, out, workers)
-        dask = scheduler is not None or local_cluster
-        schedule = Schedule(
-            plan_runs(pending, out), workers, usable_cores(), fixed or (1 if dask else None)
-        )
-        for result in execute(schedule, scheduler, local_cluster):
-            results.append(result)
-            if report is not None:
-                left = schedule.seconds_left(wallclock.monotonic())
-                report(result, len(results), len(jobs), left)
-        failed = {r.label: r.reason for r in results if r.status == "failed"}
+                    left = None if result.status == "skipped" else result.seconds_left
+                    report(result, len(results), total, left)
+            if not adaptive.advance(jobs, results):
+                break
+        failed = {r.label: r.reason for r in results.values() if r.status == "failed"}
         write_campaign_nc(campaign, case_dir, out, jobs, failed, campaign_text)
-    return results
+    return list(results.values())
+
+
+def _run_pending(
+    jobs: list[Job],
+    out: Path,
+    workers: int,
+    scheduler: str | None,
+    local_cluster: bool,
+    fixed: int | None,
+) -> Iterator[JobResult]:
+    """Yield a ``skipped`` result for each job done before, then run the others and yield
+    each result as it finishes, with the estimated wall time left (``seconds_left``)."""
+    from spraysolver.threads import usable_cores
+
+    pending = []
+    for job in jobs:
+        if is_done(job):
+            yield JobResult(job.label, "skipped")
+        else:
+            pending.append(job)
+    if not pending:
+        return
+    check_disk(pending, out, workers)
+    dask = scheduler is not None or local_cluster
+    schedule = Schedule(
+        plan_runs(pending, out), workers, usable_cores(), fixed or (1 if dask else None)
+    )
+    for result in execute(schedule, scheduler, local_cluster):
+        yield replace(result, seconds_left=schedule.seconds_left(wallclock.monotonic()))
 
 
 def plan_runs(jobs: list[Job], out: Path) -> list[Planned]:
@@ -460,6 +489,13 @@ class Progress:
         if eta:
             line += f"; {eta}"
         print(line, file=self.stream, flush=True)
+
+    def note(self, line: str) -> None:
+        """Show a line of the campaign's own (an adaptive rule's decision) between runs."""
+        if self.bar is not None:
+            self.bar.write(line)
+        else:
+            print(line, file=self.stream, flush=True)
 
     def close(self) -> None:
         """Close the bar, if any."""

@@ -104,6 +104,10 @@ class _RuleKeys(ParcelsTable, _Named):
         return out + list(self.set.items())
 
 
+ADAPTIVE = "adaptive"
+"""The campaign-only rule whose parcels are decided level by level (``campaign.adaptive``)."""
+
+
 class ParcelRule(_RuleKeys):
     """``[[rule]]``: one parcel-scaling rule of the study (the case's ``[parcels]`` keys).
 
@@ -112,11 +116,53 @@ class ParcelRule(_RuleKeys):
     (e.g. another deposition kernel, to compare kernels on the same footing). ``levels``
     runs the rule on some of the campaign's levels only (a rule whose finest levels cost too
     much); its other levels are NaN in ``campaign.nc``.
+
+    ``rule = "adaptive"`` decides its parcels level by level (``spraysolver.campaign.adaptive``):
+    the first level gets ``n_ref`` parcels per source scaled per cell from ``nx_ref``; after
+    each completed level the spread of ``metric`` is measured and the next level gets the
+    parcels that keep the spread on the line of order ``order`` (or that reach the spread
+    ``error`` at the finest level). Its runs are ``fixed-total`` runs of the decided number.
     """
 
+    rule: Literal[(*PARCEL_RULES, ADAPTIVE)] = Field(  # type: ignore[valid-type]
+        description="parcel-scaling rule (docs/theory.md section 1), or adaptive"
+    )
     levels: Annotated[list[Cells], Field(min_length=2)] | None = Field(
         None, description="the campaign levels this rule runs on; default all"
     )
+    metric: str | None = Field(
+        None, description="metric whose spread an adaptive rule steers; adaptive only"
+    )
+    error: Positive | None = Field(
+        None,
+        description="spread of metric wanted at the finest level, instead of order (metric "
+        "units); adaptive only",
+    )
+    expected_order: Positive | None = Field(
+        None,
+        description="order the rule is built for, shown as the report's theory (e.g. the "
+        "target of campaign plan); power only",
+    )
+
+    def overrides(self) -> list[tuple[str, Any]]:
+        """The rule's overrides; an adaptive rule's parcels come from its decisions."""
+        if self.rule == ADAPTIVE:
+            raise TypeError("an adaptive rule's overrides depend on its level (adaptive_overrides)")
+        return super().overrides()
+
+    def first_parcels(self, base: ParcelsTable, nx: int, dim: int) -> float:
+        """An adaptive rule's parcels per source on its first level ``nx``: ``n_ref`` at
+        ``nx_ref`` (the base case's where not given), the same parcels per cell."""
+        n_ref = base.n_ref if self.n_ref is None else self.n_ref
+        nx_ref = base.nx_ref if self.nx_ref is None else self.nx_ref
+        return float(n_ref) * (nx / nx_ref) ** dim
+
+    def adaptive_overrides(self, n_per_source: float) -> list[tuple[str, Any]]:
+        """An adaptive rule's overrides on a level decided to have ``n_per_source`` parcels."""
+        keys = [("parcels.rule", "fixed-total"), ("parcels.n_ref", n_per_source)]
+        if self.sampling is not None:
+            keys.append(("parcels.sampling", self.sampling))
+        return keys + list(self.set.items())
 
 
 class Reference(_RuleKeys):
@@ -214,7 +260,10 @@ RULES = (
     "`reference.nx` is an integer multiple of every level (exact conservative restriction).",
     "A metric gives exactly one of `field` and `series`; `time` is for fields only, and a"
     " numeric `time` must be one of the base case's output times.",
-    "`exponent` is for rule `power` only (and required there), `order` for `target-order`.",
+    "`exponent` is for rule `power` only (and required there), `order` for `target-order`"
+    " and `adaptive`; `expected_order` for `power` only.",
+    "An `adaptive` rule names one of the campaign's metrics in `metric`, takes exactly one of"
+    " `order` and `error`, and needs `seeds` >= 2.",
     "`set` keys must not be `mesh.nx`, `mesh.ny` or `seed` (the campaign sets them).",
     "Every run the campaign implies (each rule at each level, and the reference) must be a"
     " valid case; a refusal names the campaign key that leads to it.",
@@ -269,13 +318,16 @@ def run_overrides(
     dim: int,
     nx_base: int,
     ny_base: int | None,
+    n_per_source: float | None = None,
 ) -> list[str]:
-    """The ``--set`` strings of one run: campaign ``set``, the rule, the level and the seed.
+    """The ``--set`` strings of one run: campaign ``set``, the rule, the level and the seed
+    (for an adaptive rule, the parcels per source decided for the level: ``n_per_source``).
 
     In 2D ``mesh.ny`` is the base case's ``ny`` scaled by ``nx / nx_base`` (rounded; the
     consistency check refuses levels where it is not an integer).
     """
-    pairs = [*campaign.set.items(), *rule.overrides(), ("mesh.nx", nx), ("seed", seed)]
+    own = rule.overrides() if n_per_source is None else rule.adaptive_overrides(n_per_source)
+    pairs = [*campaign.set.items(), *own, ("mesh.nx", nx), ("seed", seed)]
     if dim == 2:
         pairs.append(("mesh.ny", ny_base * nx // nx_base))
     return [f"{key}={toml_value(value)}" for key, value in pairs]
@@ -338,7 +390,10 @@ def _check_consistency(campaign: Campaign, case_dir: Path) -> None:
             )
     rules = [(f"rule[{n}]", rule) for n, rule in enumerate(campaign.rule)]
     for key, rule in [*rules, ("reference", ref)]:
-        check_rule_keys(rule, key, "rule")
+        if rule is not ref:
+            _check_rule_kind(campaign, rule, key)
+        if rule is ref or rule.rule != ADAPTIVE:
+            check_rule_keys(rule, key, "rule")
     for key, table in (
         [("set", campaign.set)]
         + [(f"{k}.set", r.set) for k, r in rules]
@@ -357,11 +412,47 @@ def _check_consistency(campaign: Campaign, case_dir: Path) -> None:
                 "", "levels", f"nx = {nx} scales mesh.ny = {ny0} to a non-integer in 2D"
             )
     for key, rule in [*rules, ("reference", ref)]:
-        for nx in [ref.nx] if rule is ref else rule.levels or levels:
+        own = [ref.nx] if rule is ref else rule.levels or levels
+        first = None
+        if rule is not ref and rule.rule == ADAPTIVE:  # checked with its first level's parcels
+            first = rule.first_parcels(base.parcels, own[0], dim)
+        for nx in own:
             seeds = seed_list(ref if rule is ref else campaign)
             # seeds only enter the random streams; one seed stands for all
-            _load(case_dir, run_overrides(campaign, rule, nx, seeds[0], dim, nx0, ny0), key)
+            sets = run_overrides(campaign, rule, nx, seeds[0], dim, nx0, ny0, first)
+            _load(case_dir, sets, key)
     _check_metrics(campaign, base)
+
+
+def _check_rule_kind(campaign: Campaign, rule: ParcelRule, key: str) -> None:
+    """The keys only an adaptive rule takes (``metric``, ``error``; ``order`` or ``error``
+    required) and ``expected_order``, for ``power`` only."""
+    adaptive = rule.rule == ADAPTIVE
+    for name in ("metric", "error"):
+        if getattr(rule, name) is not None and not adaptive:
+            raise ConfigError("", f"{key}.{name}", f'only allowed when rule = "{ADAPTIVE}"')
+    if rule.expected_order is not None and rule.rule != "power":
+        raise ConfigError("", f"{key}.expected_order", 'only allowed when rule = "power"')
+    if not adaptive:
+        return
+    if rule.exponent is not None:
+        raise ConfigError("", f"{key}.exponent", 'only allowed when rule = "power"')
+    if (rule.order is None) == (rule.error is None):
+        raise ConfigError(
+            "", f"{key}.order", "an adaptive rule takes exactly one of order and error"
+        )
+    names = [m.name for m in campaign.metric]
+    if rule.metric not in names:
+        got = "missing" if rule.metric is None else f"got {toml_value(rule.metric)}"
+        raise ConfigError(
+            "", f"{key}.metric", f"must name one of the metrics {toml_value(names)} ({got})"
+        )
+    if campaign.seeds < 2:
+        raise ConfigError(
+            "",
+            "seeds",
+            f"an adaptive rule measures a spread over seeds: needs >= 2 (got {campaign.seeds})",
+        )
 
 
 def _check_metrics(campaign: Campaign, base: Any) -> None:

@@ -284,7 +284,7 @@ def test_failing_run_is_recorded_and_the_rest_completes(tmp_path, capsys):
 def test_report_and_plan_from_a_campaign(tmp_path, capsys):
     path, out = write(tmp_path), tmp_path / "out"
     run(path, out)
-    assert cli.main(["campaign", "report", str(out), "--bootstrap", "200"]) == 0
+    assert cli.main(["campaign", "report", str(out), "--half-width", "0.1"]) == 0
     text = capsys.readouterr().out
     assert "Yv_L1" in text and "order" in text
     for name in ("convergence.nc", "convergence.csv", "convergence_Yv_L1.png"):
@@ -337,7 +337,7 @@ def test_a_rule_on_some_levels_only(tmp_path, capsys):
     np.testing.assert_array_equal(ds["planned"], [[1, 1, 1], [1, 1, 0]])
     assert np.isnan(ds["Yv_L1"].sel(rule="ppc", nx=64)).all()
     assert np.isfinite(ds["Yv_L1"].sel(rule="ppc", nx=32)).all() and ds.attrs["n_failed_runs"] == 0
-    assert cli.main(["campaign", "report", str(out), "--bootstrap", "100"]) == 0
+    assert cli.main(["campaign", "report", str(out), "--half-width", "0.1"]) == 0
     conv = _data(out / "convergence.nc")
     assert np.isfinite(conv["observed_order"]).all()  # two levels are enough for a slope
 
@@ -392,3 +392,86 @@ def test_shipped_campaign_loads_and_every_run_it_implies_is_valid(path, tmp_path
     # the reference), so a shipped study cannot fail halfway on a refused case
     campaign, case_dir = load_campaign(path)
     assert jobs_of(campaign, case_dir, tmp_path)
+
+
+ADAPTIVE = edit(
+    ("levels = [16, 32]", "levels = [16, 32, 64]"),
+    ("nx = 64\n", "nx = 128\n"),
+    (
+        'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64\nnx_ref = 16',
+        'name = "adapt"\nrule = "adaptive"\norder = 1.0\nmetric = "Yv_L1"\nn_ref = 64\nnx_ref = 16',
+    ),
+)
+"""CAMPAIGN on three levels with its second rule adaptive, steering the spread of Yv_L1."""
+
+
+def _spread_of(out: Path, nx: int) -> float:
+    """The L1 norm of the per-cell std over the two seeds of the adaptive rule's level,
+    read from the runs' files (an independent reading of what the rule measures)."""
+    fields = []
+    for seed in (1, 2):
+        with xr.open_dataset(
+            out / "runs" / "adapt" / f"nx{nx}" / f"seed{seed}" / "fields.nc"
+        ) as ds:
+            fields.append(ds["Y_vapor"].isel(time=-1).values)
+    return float(np.mean(np.std(fields, axis=0, ddof=1)))
+
+
+def test_an_adaptive_rule_decides_each_level_from_the_spread_before(tmp_path, capsys):
+    path, out = write(tmp_path, ADAPTIVE), tmp_path / "out"
+    assert cli.main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    ds = _data(out / "campaign.nc")
+    n = ds["n_parcels_target"].sel(rule="adapt").values
+    ppc = n / np.array([16, 32, 64])
+    # the first level: n_ref at nx_ref; the second: alpha = 1 assumed, so b = 2p - 1 = 1 and
+    # the parcels per cell double (exact but for the printing of n_ref to 17 digits)
+    assert n[0] == pytest.approx(64, rel=1e-12) and ppc[1] == pytest.approx(2 * ppc[0], rel=1e-12)
+    # the third: alpha fitted through the two measured levels, sigma^2 ppc = C dx^alpha, and
+    # the spread aimed at the line sigma_1 (dx/dx_1) steered by the miss of level 2
+    s16, s32 = _spread_of(out, 16), _spread_of(out, 32)
+    alpha = np.log((s32**2 * ppc[1]) / (s16**2 * ppc[0])) / np.log(0.5)
+    x = np.log([1 / 16, 1 / 32, 1 / 64])
+    c = (x - x.mean()) / np.sum((x - x.mean()) ** 2)
+    miss = np.log(s32 / (s16 / 2))
+    target = s16 / 4 * np.exp(-c[1] * miss / c[2])
+    expected = s32**2 * ppc[1] * 0.5**alpha / target**2
+    # the spreads are read back from netCDF in double precision: the same numbers
+    assert ppc[2] == pytest.approx(expected, rel=1e-9)
+    assert printed.count("adaptive rule adapt:") == 3  # the plan and two decisions
+    assert f"alpha = {alpha:.3g} (fitted" in printed
+    assert ds["expected_order"].sel(rule="adapt") == 1.0
+    assert np.isnan(ds["expected_order"].sel(rule="b1"))
+    # resumed: the same decisions from the same files, nothing run again
+    assert cli.main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"]) == 0
+    assert "(0 run, 14 done before, 0 failed)" in capsys.readouterr().out
+    # a lost level is run again with the same parcels, on a pool this time
+    import shutil
+
+    shutil.rmtree(out / "runs" / "adapt" / "nx64")
+    assert cli.main(["campaign", "run", str(path), "--out", str(out), "--workers", "2"]) == 0
+    assert "(2 run, 12 done before, 0 failed)" in capsys.readouterr().out
+    again = _data(out / "campaign.nc")
+    np.testing.assert_array_equal(again["n_parcels_target"], ds["n_parcels_target"])
+    np.testing.assert_array_equal(again["Yv_L1"], ds["Yv_L1"])
+    assert cli.main(["campaign", "report", str(out)]) == 0
+    assert "theory from adaptive rule: its target order" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("change", "key", "words"),
+    [
+        (('metric = "Yv_L1"', 'metric = "nope"'), "rule[1].metric", "one of the metrics"),
+        (("order = 1.0\n", ""), "rule[1].order", "exactly one of order and error"),
+        (("order = 1.0\n", "order = 1.0\nerror = 1e-3\n"), "rule[1].order", "exactly one"),
+        (("order = 1.0\n", "order = 1.0\nexponent = 1.0\n"), "rule[1].exponent", "power"),
+        (("seeds = 2\nset", "seeds = 1\nset"), "seeds", ">= 2"),
+    ],
+)
+def test_bad_adaptive_rules_are_one_line(tmp_path, capsys, change, key, words):
+    text = ADAPTIVE.replace(*change)
+    path = write(tmp_path, text)
+    assert cli.main(["campaign", "run", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f": {key}: " in err and words in err, err
+    assert not (tmp_path / "o").exists()

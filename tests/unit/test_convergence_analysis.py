@@ -24,21 +24,89 @@ NX = np.array([16, 32, 64, 128, 256])
 DX = 1.0 / NX
 
 
-@pytest.mark.parametrize("order", [0.5, 1.0, 2.0])
-def test_observed_order_and_bootstrap_coverage(order):
-    rng = np.random.default_rng(7)
-    trials, seeds, covered, orders = 200, 8, 0, []
+COVERAGE_BAND = (0.90, 0.98)
+"""The band the 95 % intervals must cover in: 1000 replicates have a binomial sd of 0.7 %,
+so a true coverage of 0.95 lies 7 sd inside either end; the band is the one a campaign's
+users are promised (0.93-0.97 measured on these replicates)."""
+
+
+@pytest.mark.parametrize("seeds", [4, 8, 16])
+@pytest.mark.parametrize("order", [0.5, 2.0])
+def test_order_interval_covers_the_true_order(order, seeds):
+    # E = C dx^p (1 + 0.3 z): 30 % multiplicative noise per seed, like a coarse level's
+    rng = np.random.default_rng(7 + seeds)
+    trials, covered, level_covered, orders = 1000, 0, 0, []
+    exact = 0.3 * DX**order
     for _ in range(trials):
-        errors = 0.3 * DX[:, None] ** order * (1 + 0.2 * rng.standard_normal((len(NX), seeds)))
-        low, high = conv.bootstrap_order(DX, errors, 1000, rng)
-        orders.append(conv.observed_order(DX, errors.mean(axis=1)))
+        errors = exact[:, None] * (1 + 0.3 * rng.standard_normal((len(NX), seeds)))
+        interval = conv.order_interval(DX, errors)
+        low, high = interval.bounds()
+        orders.append(interval.order)
         covered += low <= order <= high
-    # the slope is unbiased: its spread per trial is ~0.027 (20 % noise / sqrt(8) seeds over
-    # a factor 16 in dx), so the mean of 200 trials is within 0.002 (1 sd); 0.01 is 5 sd
-    assert abs(np.mean(orders) - order) < 0.01
-    # nominal 95 %; the percentile bootstrap under-covers slightly with 8 seeds
-    # (spread shrunk by sqrt(7/8)); binomial sd of 200 trials is 1.5 %: 0.88 is > 3 sd below
-    assert 0.88 <= covered / trials <= 1.0
+        low, high = conv.level_interval(errors[2])
+        level_covered += low <= exact[2] <= high
+    # log(mean) is nearly unbiased: the slope's sd per trial is <= 0.1 (4 seeds), so the
+    # mean of 1000 trials is within 0.003 (1 sd); 0.015 is 5 sd
+    assert abs(np.mean(orders) - order) < 0.015
+    assert COVERAGE_BAND[0] <= covered / trials <= COVERAGE_BAND[1]
+    assert COVERAGE_BAND[0] <= level_covered / trials <= COVERAGE_BAND[1]
+
+
+def correlated_deviations(
+    rng: np.random.Generator, sigma: np.ndarray, seeds: int, modes: int
+) -> np.ndarray:
+    """The L2 deviations from the ensemble mean of ``seeds`` fields per level whose noise
+    sits in ``modes`` smooth random waves (plus a tenth of white noise) on 64 cells: few
+    independent degrees of freedom per field, as in a 2D spread where most of the variance
+    lies at scales of several cells. Per-cell std ``sigma`` per level."""
+    x = np.arange(64) / 64
+    out = np.empty((len(sigma), seeds))
+    for k, s in enumerate(sigma):
+        phases = rng.uniform(0, 2 * np.pi, modes)
+        waves = np.cos(2 * np.pi * np.arange(1, modes + 1)[:, None] * x + phases[:, None])
+        fields = rng.standard_normal((seeds, modes)) @ waves * np.sqrt(2 / modes) * 0.95
+        fields = s * (fields + 0.3 * rng.standard_normal((seeds, 64)))
+        d = fields - fields.mean(axis=0)
+        out[k] = np.sqrt(np.mean(d**2, axis=1))
+    return out
+
+
+@pytest.mark.parametrize("seeds", [4, 8, 16])
+@pytest.mark.parametrize("modes", [2, 6])
+def test_spread_order_interval_covers_with_spatially_correlated_noise(modes, seeds):
+    rng = np.random.default_rng(100 * modes + seeds)
+    trials, covered = 600, 0  # binomial sd 0.9 %: the band's ends are 3.3 and 5.5 sd away
+    sigma = 0.2 * DX**0.75
+    for _ in range(trials):
+        d = correlated_deviations(rng, sigma, seeds, modes)
+        low, high = conv.order_interval(DX, d, "spread").bounds()
+        covered += low <= 0.75 <= high
+    assert COVERAGE_BAND[0] <= covered / trials <= COVERAGE_BAND[1]
+
+
+def test_the_seeds_a_half_width_needs_give_that_half_width():
+    rng = np.random.default_rng(5)
+
+    def intervals(seeds: int, count: int) -> list:
+        noise = 1 + 0.3 * rng.standard_normal((count, len(NX), seeds))
+        return [conv.order_interval(DX, 0.3 * DX[:, None] * n) for n in noise]
+
+    # the pilot: 8 seeds, with the standard error of its slope taken exact (the sd of 2000
+    # replicated slopes) so that the test checks the scaling, not one pilot's luck
+    pilot = intervals(8, 2000)
+    exact = conv.OrderInterval(
+        1.0, np.std([i.order for i in pilot]), np.median([i.dof for i in pilot])
+    )
+    target = exact.bounds()[1] - 1.0
+    target /= 2  # half the pilot's half-width: about four times the seeds
+    n = exact.seeds_for(target, 8)
+    # se ~ 1/sqrt(n), and the t quantile falls with the degrees of freedom: 4x the seeds
+    # halves se, a smaller t makes a few less than 32 enough
+    assert 24 <= n <= 32
+    # replicated with n seeds, the intervals' mean half-width meets the target: 300
+    # replicates give it to ~1 %; 8 % allows the dof to differ from the scaled estimate
+    widths = [(i.bounds()[1] - i.bounds()[0]) / 2 for i in intervals(n, 300)]
+    assert np.mean(widths) == pytest.approx(target, rel=0.08)
 
 
 def test_error_model_fit_recovers_both_parts_exactly():
@@ -88,7 +156,7 @@ def synthetic_campaign(seeds: int = 12, noise: float = 0.1, rng_seed: int = 3) -
 
 def test_analysis_recovers_the_design_orders():
     data = synthetic_campaign()
-    out = conv.analyse(data, q=2.0, resamples=2000).sel(metric="E")
+    out = conv.analyse(data, q=2.0).sel(metric="E")
     np.testing.assert_allclose(out["theoretical_order"], [0.5, 1.0, 2.0])
     for rule, design in (("b0", 0.5), ("b1", 1.0)):
         r = out.sel(rule=rule)
@@ -115,7 +183,7 @@ def test_analysis_recovers_the_design_orders():
 
 def test_report_writes_table_netcdf_csv_and_plots(tmp_path, capsys):
     synthetic_campaign().to_netcdf(tmp_path / "campaign.nc")
-    assert conv.main([str(tmp_path), "--bootstrap", "200"]) == 0
+    assert conv.main([str(tmp_path), "--half-width", "0.05"]) == 0
     printed = capsys.readouterr().out
     assert "order" in printed and "b3" in printed
     with open(tmp_path / "convergence.csv", newline="") as f:
@@ -145,27 +213,36 @@ def test_analysis_does_not_import_the_solver():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def test_spread_order_and_its_bootstrap_interval_cover_the_truth():
-    # per-seed deviations of a known spread sigma(dx) = 0.2 dx^0.75: for L2 metrics
-    # cell_std^2 = sum_s D_s^2 / (n - 1); D_s^2 ~ sigma^2 chi^2-like scatter per seed
+def test_the_analysis_gives_the_spread_order_and_its_interval_from_the_deviations():
+    # campaign.nc's M_deviation and M_cell_std of a known spread sigma(dx) = 0.2 dx^0.75
     rng = np.random.default_rng(11)
     data = synthetic_campaign(seeds=8)
     trials, covered, orders = 100, 0, []
     for _ in range(trials):
-        sigma = 0.2 * DX**0.75
-        # D_s = sigma * |z| sqrt(K / chi2 scaling): each seed's deviation norm averages K = 6
-        # independent cells, so D_s^2 / sigma^2 ~ chi2(6) / 6 * (n - 1) / n
-        d = sigma[None, :, None] * np.sqrt(rng.chisquare(6, (3, len(NX), 8)) / 6 * 7 / 8)
+        d = np.stack([correlated_deviations(rng, 0.2 * DX**0.75, 8, 4) for _ in range(3)])
         data["E_deviation"] = (("rule", "nx", "seed"), d)
         data["E_cell_std"] = (("rule", "nx"), np.sqrt(np.sum(d**2, axis=2) / 7), {"norm": "L2"})
-        out = conv.analyse(data, resamples=400, seed=int(rng.integers(1 << 30))).sel(metric="E")
-        r = out.sel(rule="b1")
+        r = conv.analyse(data).sel(metric="E", rule="b1")
         orders.append(float(r["spread_order"]))
         covered += float(r["spread_ci_low"]) <= 0.75 <= float(r["spread_ci_high"])
-    # chi2(6)/6 over 8 seeds: sigma^2 scatters by sqrt(2/48) = 20 %, sigma by 10 % per level,
-    # so the slope over a factor 16 in dx has sd ~0.05; the mean of 100 trials is within 0.005
-    # (1 sd), 0.02 is 4 sd
-    assert abs(np.mean(orders) - 0.75) < 0.02
-    # nominal 95 %; the percentile bootstrap under-covers somewhat with 8 seeds; binomial sd of
-    # 100 trials is 2.2 %: 0.85 is more than 3 sd below the nominal level
-    assert covered / trials >= 0.85
+    # 4 waves over 8 seeds: sigma scatters by about 13 % per level, the slope over a factor
+    # 16 in dx by about 0.07; the mean of 100 trials is within 0.007 (1 sd), 0.03 is 4 sd
+    assert abs(np.mean(orders) - 0.75) < 0.03
+    # binomial sd of 100 trials at 0.95 is 2.2 %: 0.88 is 3 sd below
+    assert covered / trials >= 0.88
+
+
+@pytest.mark.parametrize("seeds", [4, 8, 16])
+def test_the_jackknife_variance_of_a_sample_variance_is_biased_by_the_corrected_factor(seeds):
+    # the factor (n - 2) / (n - 1) of conv.STATISTICS["spread"]: normal samples, 20000
+    # replicates; the jackknife variance of s^2 averages (n - 1) / (n - 2) x 2 sigma^4 / (n - 1)
+    rng = np.random.default_rng(seeds)
+    x = rng.standard_normal((20000, seeds))
+    d = x - x.mean(axis=1, keepdims=True)
+    squares = np.sum(d**2, axis=1, keepdims=True)
+    left_out = (squares - seeds / (seeds - 1) * d**2) / (seeds - 2)
+    jack = (seeds - 1) / seeds * np.sum((left_out - left_out.mean(axis=1, keepdims=True)) ** 2, 1)
+    _, _, unbiased = conv.STATISTICS["spread"]
+    # the jackknife variance of a variance scatters by ~150 % per replicate at 4 seeds:
+    # 20000 replicates give its mean to ~1 %; 4 % is 4 sd
+    assert np.mean(jack) * unbiased(seeds) == pytest.approx(2 / (seeds - 1), rel=0.04)

@@ -42,7 +42,7 @@ def run_and_analyse(tmp_path, raw: dict) -> xr.Dataset:
     results = run_campaign(campaign, case_dir, tmp_path / "out", path.read_text(), workers=2)
     assert all(r.status == "completed" for r in results)
     with xr.open_dataset(tmp_path / "out" / "campaign.nc") as ds:
-        return convergence.analyse(ds.load(), resamples=500)
+        return convergence.analyse(ds.load())
 
 
 def assert_paper_bands(order: xr.DataArray) -> None:

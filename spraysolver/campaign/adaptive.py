@@ -1,0 +1,211 @@
+"""Adaptive parcel rules: each level's parcels decided from the spread measured so far.
+
+A ``[[rule]]`` with ``rule = "adaptive"`` runs its levels in order. The first level gets
+``n_ref`` parcels per source at ``nx_ref``'s parcels per cell. When every seed of a level has
+completed, the per-cell spread ``sigma`` of the rule's ``metric`` (the norm of the per-cell
+standard deviation over the seeds, as ``M_cell_std`` of ``campaign.nc``) is measured and the
+next level gets the parcels that put its spread on the target line
+
+    sigma*(dx) = sigma_1 (dx / dx_1)^p
+
+through the first level's measured spread (``order = p``; with ``error = E``, ``p`` is the
+order of the line from ``sigma_1`` to ``E`` at the finest level). With ``order``, a level
+that came out off the line is made up for by aiming the levels still to come a common
+factor off it, so that the least-squares spread order over all levels is ``p``
+(``decide``). The parcels come from the
+spread model of ``campaign plan``, ``sigma^2 = C dx^alpha / ppc``, fitted to the levels
+measured so far (``alpha = 1``, the paper's transient regime, while only one level is
+measured; ``alpha`` may come out negative, a spray whose noise does not average down):
+
+    ppc(dx) = C dx^alpha / sigma*(dx)^2.
+
+Each fit uses all measured levels. The decisions are a function of the completed
+runs' files only: a resumed campaign, on any executor, decides the same parcels, and its
+completed levels are reused. The runs of a decided level are ``fixed-total`` runs of the
+decided parcels per source; ``campaign.nc`` records them as ``n_parcels_target``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from spraysolver.campaign import metrics
+from spraysolver.campaign.jobs import Decided, Job, JobResult
+from spraysolver.campaign.schema import ADAPTIVE, Campaign, ParcelRule
+from spraysolver.case.schema import Case
+from spraysolver.output import FIELDS_FILE
+
+DONE = ("completed", "skipped")
+"""Statuses of a run whose files a decision may use."""
+
+
+@dataclass(frozen=True)
+class Measured:
+    """One completed level of an adaptive rule: cell size (m), parcels per cell (all
+    sources, the target number over cells) and the measured spread (metric units)."""
+
+    dx: float
+    ppc: float
+    sigma: float
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The parcels per cell of the next level, the target spread and the ``alpha`` used
+    (``alpha_fitted`` false while it is assumed)."""
+
+    ppc: float
+    sigma_target: float
+    alpha: float
+    alpha_fitted: bool
+
+
+def target_order(rule: ParcelRule, first: Measured, dx_finest: float) -> float:
+    """The spread order the rule steers to: ``order``, or that of the line from the first
+    level's spread to ``error`` at the finest level."""
+    if rule.order is not None:
+        return float(rule.order)
+    return math.log(first.sigma / rule.error) / math.log(first.dx / dx_finest)
+
+
+def decide(measured: list[Measured], order: float, dx_levels: list[float], steer: bool) -> Decision:
+    """The parcels per cell of the level after the ``len(measured)`` measured ones
+    (``dx_levels``: the cell sizes of all the rule's levels, coarsest first).
+
+    The target is the line of ``order`` through the first measured spread. With ``steer``,
+    the levels still to come are aimed a common factor ``exp(rho)`` off the line so that
+    the least-squares slope over all levels, the spread order the report gives, is
+    ``order``: with ``r_i = log(sigma_i / sigma*_i)`` of the measured levels and the slope
+    weights ``c_k = (x_k - x_m) / sum (x - x_m)^2`` (``x = log dx``), ``rho = -sum_i c_i
+    r_i / sum_(j to come) c_j``. The parcels then come from the spread model fitted to
+    the measured levels (module docstring).
+    """
+    first = measured[0]
+    dx_next = dx_levels[len(measured)]
+    x_all = np.log(dx_levels)
+    c = (x_all - x_all.mean()) / np.sum((x_all - x_all.mean()) ** 2)
+    k = len(measured)
+    line = first.sigma * (np.asarray(dx_levels) / first.dx) ** order
+    rho = 0.0
+    if steer and abs(c[k:].sum()) > 1e-12:
+        r = np.log([m.sigma for m in measured]) - np.log(line[:k])
+        rho = -float(c[:k] @ r) / float(c[k:].sum())
+    target = float(line[k]) * math.exp(rho)
+    x = np.log([m.dx for m in measured])
+    y = np.log([m.sigma**2 * m.ppc for m in measured])
+    if np.unique(x).size < 2:
+        alpha, log_c, fitted = 1.0, float(np.mean(y - x)), False
+    else:
+        alpha, log_c = (float(v) for v in np.polyfit(x, y, 1))
+        fitted = True
+    ppc = math.exp(log_c) * dx_next**alpha / target**2
+    return Decision(ppc, target, alpha, fitted)
+
+
+def level_spread(rule: ParcelRule, campaign: Campaign, jobs: list[Job]) -> float:
+    """The spread of the rule's metric over the seeds of one level (``metrics.cell_spread``)."""
+    metric = next(m for m in campaign.metric if m.name == rule.metric)
+    samples = []
+    for job in jobs:
+        with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+            if metric.field is not None:
+                samples.append(metrics.field_at(ds, metric.field, metric.time))
+            else:
+                samples.append(np.asarray(ds[metric.series].values, float))
+    return metrics.cell_spread(samples, metric.norm)
+
+
+class AdaptiveRules:
+    """The decisions of a campaign's adaptive rules, taken as their levels complete.
+
+    ``decided`` holds, per adaptive rule, the parcels per source of each level decided so
+    far (the first level from the start). ``advance(jobs, results)`` measures every level
+    whose seeds have all completed and decides the next one; ``note`` receives one line per
+    plan and decision."""
+
+    def __init__(self, campaign: Campaign, base: Case, note: Callable[[str], None]) -> None:
+        self.campaign, self.note = campaign, note
+        self.dim = base.mesh.dim
+        self.length = base.mesh.x[1] - base.mesh.x[0]
+        self.cells_per_nx = 1.0 if self.dim == 1 else base.mesh.ny / base.mesh.nx
+        self.sources = len(base.spray.cloud) + len(base.spray.injector)
+        self.rules = [r for r in campaign.rule if r.rule == ADAPTIVE]
+        self.measured: dict[str, list[Measured]] = {r.name: [] for r in self.rules}
+        self.stopped: set[str] = set()
+        self.decided: Decided = {}
+        for rule in self.rules:
+            nx = self.levels(rule)[0]
+            self.decided[rule.name] = {nx: rule.first_parcels(base.parcels, nx, self.dim)}
+            goal = (
+                f"spread order {rule.order:g}"
+                if rule.order is not None
+                else (f"spread {rule.error:g} at nx = {self.levels(rule)[-1]}")
+            )
+            self.note(
+                f"adaptive rule {rule.name}: {goal} of {rule.metric} on levels "
+                f"{self.levels(rule)}; nx = {nx} gets "
+                f"{self.decided[rule.name][nx] * self.sources:.6g} parcels "
+                f"({self.ppc(nx, self.decided[rule.name][nx]):.4g} per cell), the next "
+                "levels are decided as each level completes"
+            )
+
+    def levels(self, rule: ParcelRule) -> list[int]:
+        return rule.levels or self.campaign.levels
+
+    def cells(self, nx: int) -> float:
+        return self.cells_per_nx * nx**self.dim
+
+    def ppc(self, nx: int, n_per_source: float) -> float:
+        return n_per_source * self.sources / self.cells(nx)
+
+    def advance(self, jobs: list[Job], results: dict[str, JobResult]) -> bool:
+        """Decide the next level of every adaptive rule whose last decided level has
+        completed (all seeds); true if any level was decided."""
+        progressed = False
+        for rule in self.rules:
+            if rule.name in self.stopped:
+                continue
+            levels, decided = self.levels(rule), self.decided[rule.name]
+            nx = max(decided)
+            if nx == levels[-1]:
+                continue
+            mine = [j for j in jobs if j.group == "runs" and j.rule == rule.name and j.nx == nx]
+            statuses = [results[j.label].status if j.label in results else "" for j in mine]
+            if "" in statuses:
+                continue  # not run yet
+            if any(s not in DONE for s in statuses):
+                bad = sum(s not in DONE for s in statuses)
+                self.stopped.add(rule.name)
+                self.note(
+                    f"adaptive rule {rule.name}: {bad} of {len(mine)} runs at nx = {nx} did "
+                    "not complete, so its next levels cannot be decided; rerun the campaign "
+                    "to retry them"
+                )
+                continue
+            sigma = level_spread(rule, self.campaign, mine)
+            measured = self.measured[rule.name]
+            measured.append(Measured(self.length / nx, self.ppc(nx, decided[nx]), sigma))
+            following = levels[levels.index(nx) + 1]
+            order = target_order(rule, measured[0], self.length / levels[-1])
+            dx_levels = [self.length / n for n in levels]
+            d = decide(measured, order, dx_levels, steer=rule.order is not None)
+            n_per_source = d.ppc * self.cells(following) / self.sources
+            decided[following] = n_per_source
+            progressed = True
+            how = "fitted" if d.alpha_fitted else "assumed, one level measured"
+            line = (
+                f"adaptive rule {rule.name}: {rule.metric} spread {sigma:.4g} at nx = {nx}; "
+                f"alpha = {d.alpha:.3g} ({how}); nx = {following} gets "
+                f"{n_per_source * self.sources:.6g} parcels ({d.ppc:.4g} per cell) for the "
+                f"target spread {d.sigma_target:.4g} (order {order:.3g})"
+            )
+            if d.ppc < 1:
+                line += "; warning: fewer than one parcel per cell"
+            self.note(line)
+        return progressed
