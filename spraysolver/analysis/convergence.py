@@ -15,22 +15,25 @@ Per metric, rule and level ``nx`` (cell size ``dx``), over the seeds ``s = 1..n`
   so for L2 metrics ``bias_debiased = sqrt(max(bias^2 - cell_std^2 / n, 0))`` removes it
   (unbiased in ``bias^2``; NaN for the other norms, where no such identity holds);
 - ``observed_order``: least-squares slope of ``log mean_error`` against ``log dx``;
-  its 95 % confidence interval is the percentile bootstrap (Efron & Tibshirani, *An
-  Introduction to the Bootstrap*, 1993, ch. 13): the seeds of every level are resampled
-  with replacement ``B`` times, independently per level (different levels use independent
-  parcel samples), and the slope recomputed;
+  its 95 % interval is studentized over seeds (``order_interval``): the jackknife variance
+  of each level's ``log mean_error`` (Efron & Tibshirani, *An Introduction to the
+  Bootstrap*, 1993, ch. 11), combined over the levels (independent parcel samples) with
+  Welch-Satterthwaite degrees of freedom and a Student t quantile; ``error_ci_low`` and
+  ``error_ci_high`` are each level's ``mean -+ t(n-1) s / sqrt(n)``;
 - the error model of ``docs/theory.md``, ``E^2 = A dx^(2q) + B dx^(1+b)`` with ``q`` the
   deterministic order (default 2) and ``b`` the rule's exponent, fitted to ``mean_s E_s^2``
   by non-negative least squares in relative terms (each level weighted by ``1/E^2``);
   ``deterministic_part = sqrt(A dx^(2q))`` and ``statistical_part = sqrt(B dx^(1+b))``
   (when ``2q = 1 + b``, e.g. b = 3 with q = 2, the two parts have the same shape and only
   their sum is determined: the fit then reports it all as deterministic);
-- ``theoretical_order = min((1 + b)/2, q)``;
+- ``theoretical_order``: the spread order the rule is built for, capped at ``q``
+  (``expected_order`` of ``campaign.nc``: a target-order or adaptive rule's target, or a
+  planned rule's), else the paper's ``min((1 + b)/2, q)``; ``theory_source`` says which;
 - ``spread_order``: least-squares slope of ``log cell_std`` against ``log dx``, the order of
   the statistical error alone (``(1 + b)/2`` in the transient theory); for L2 metrics its
-  95 % interval resamples the seeds of every level as above, through the per-seed
-  deviations from the ensemble mean (``M_deviation``: ``cell_std^2 = sum_s M_deviation^2 /
-  (n - 1)``);
+  95 % interval is studentized like the order's, from the per-seed deviations from the
+  ensemble mean (``M_deviation``: ``cell_std^2 = sum_s M_deviation^2 / (n - 1)``, so the
+  spread without one seed is exact);
 - Richardson extrapolation and the grid convergence index (Roache, *Verification and
   Validation in Computational Science and Engineering*, 1998, ch. 5) of the ensemble-mean
   functional ``f`` (``M_functional``) on the three finest levels ``f1`` (finest), ``f2``,

@@ -126,13 +126,32 @@ restriction and which reference runs were averaged.
 ## `campaign report` and `campaign plan`
 
 `report` runs `spraysolver.analysis.convergence` (which reads `campaign.nc` only): per rule and
-level the mean error, bias, spread over seeds and per-cell spread; the observed order (least
-squares on log-log) with a 95 % percentile-bootstrap interval over seeds (Efron &
-Tibshirani 1993); the fit `E^2 = A dx^(2q) + B dx^(1+b)` split into a deterministic and a
-statistical part; Richardson extrapolation and the GCI (Roache 1998) of the ensemble-mean
-functional on the three finest levels where they converge monotonically. It prints the
-table and writes `DIR/convergence.nc`, `DIR/convergence.csv` and
-`DIR/convergence_<metric>.png` (with the theoretical slopes `min((1+b)/2, q)`).
+level the mean error with its 95 % interval (`mean -+ t(n-1) s / sqrt(n)`), bias, spread
+over seeds and per-cell spread; the observed order (least squares on log-log) and the
+spread order, each with a 95 % studentized jackknife interval over seeds (the seeds are
+the only independent samples, however correlated the cells of one run are; the levels'
+variances combine with Welch-Satterthwaite degrees of freedom); the fit
+`E^2 = A dx^(2q) + B dx^(1+b)` split into a deterministic and a statistical part;
+Richardson extrapolation and the GCI (Roache 1998) of the ensemble-mean functional on the
+three finest levels where they converge monotonically. Replicated synthetic campaigns put
+the intervals' coverage at 0.94-0.96 for 4, 8 and 16 seeds. `--half-width W` adds, per
+rule, the seeds per level each order's interval needs to be `+-W`. The theory column is
+the order the rule is built for: a `target-order` or `adaptive` rule's `order`, a `power`
+rule's `expected_order` (which `plan` writes), else the paper's `(1+b)/2`, capped at `q`;
+the report says which. It prints the table and writes `DIR/convergence.nc`,
+`DIR/convergence.csv` and `DIR/convergence_<metric>.png` (with the theoretical slopes).
+
+An **adaptive** rule (`rule = "adaptive"`, `order = P` or `error = E`, `metric = "NAME"`,
+`n_ref`, `nx_ref`) decides its parcels level by level. Its levels run one after the
+other: the first gets `n_ref` parcels per source at `nx_ref`'s parcels per cell; when all
+seeds of a level have completed, the campaign measures the spread of `metric` there,
+refits `sigma^2 = C dx^alpha / ppc` to the levels measured so far (`alpha = 1` assumed
+while only one is), and gives the next level the parcels that keep the least-squares
+spread order at `P` (or that reach the spread `E` at the finest level). It prints its
+plan and each decision; `campaign.nc` records the parcels of every level
+(`n_parcels_target`) and the `b` they amount to. The decisions depend on the run files
+only, so a resumed campaign decides the same on any executor and reuses what completed.
+The other rules run alongside the first level.
 
 `plan` fits the spread model `sigma^2 = C dx^alpha / ppc` to the measured per-cell spread
 of one rule over its levels: `alpha = 1` is the transient regime of the paper, where the
@@ -141,8 +160,9 @@ steps averages out; `alpha = 0` is a spray that moves with the gas, whose noise 
 average in time. For a target order `p` (and a target spread at one level, by default the
 measured one at the finest level) it prints the parcels per cell, the total parcels and
 the wall time per run of each level, and the `[parcels]` rule that gives them (`power`
-with `b = 2p - alpha`). The wall time comes from seconds per step, per cell-step and per
-parcel-step fitted by non-negative least squares to the runs' `run.json` (`steps`,
+with `b = 2p - alpha`, and `expected_order = p`); a level that would get fewer than one
+parcel per cell is named in a warning. The wall time comes from seconds per step, per
+cell-step and per parcel-step fitted by non-negative least squares to the runs' `run.json` (`steps`,
 `cell_steps`, `parcel_steps`, and `wall_time_s` less `startup_s`, the compilation and
 first output, which are added back once per run). A level whose time the pilot cannot
 determine (its runs too small for the parcels' cost to show, or a single rule that moves
