@@ -186,7 +186,16 @@ def _campaign_parsers(verbs: argparse._SubParsersAction) -> None:
         "--levels", type=_positive_int, nargs="+", metavar="NX", help="default: the campaign's"
     )
     plan.add_argument("--metric", help="metric whose spread is measured (default: the first)")
-    plan.add_argument("--rule", help="rule whose spread is measured (default: the first)")
+    plan.add_argument(
+        "--rule", help="rule whose measured spread sets the target (default: the first)"
+    )
+    plan.add_argument(
+        "--fit",
+        nargs="+",
+        metavar="RULE",
+        help="rules the spread model is fitted to (default: all; leave out rules of another"
+        " sampling, whose spread follows another law)",
+    )
     plan.add_argument("--seeds", type=_positive_int, help="seeds per level (default: measured)")
 
 

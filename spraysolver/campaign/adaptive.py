@@ -13,9 +13,12 @@ order of the line from ``sigma_1`` to ``E`` at the finest level). With ``order``
 that came out off the line is made up for by aiming the levels still to come a common
 factor off it, so that the least-squares spread order over all levels is ``p``
 (``decide``). The parcels come from the
-spread model of ``campaign plan``, ``sigma^2 = C dx^alpha / ppc``, fitted to the levels
-measured so far (``alpha = 1``, the paper's transient regime, while only one level is
-measured; ``alpha`` may come out negative, a spray whose noise does not average down):
+spread model of ``campaign plan`` (``spraysolver.campaign.spread``) fitted to the rule's own
+levels measured so far, with ``gamma = 1``: its levels lie close to one line ``ppc ∝ dx^-b``,
+along which ``gamma`` cannot be told from ``alpha``, and the effective ``alpha`` of that line
+is what the next level, on the same line, needs (``alpha = 1``, the paper's transient regime,
+while only one level is measured; ``alpha`` may come out negative, a spray whose noise does
+not average down):
 
     ppc(dx) = C dx^alpha / sigma*(dx)^2.
 
@@ -35,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from spraysolver.campaign import metrics
+from spraysolver.campaign import metrics, spread
 from spraysolver.campaign.jobs import Decided, Job, JobResult
 from spraysolver.campaign.schema import ADAPTIVE, Campaign, ParcelRule
 from spraysolver.case.schema import Case
@@ -97,19 +100,25 @@ def decide(measured: list[Measured], order: float, dx_levels: list[float], steer
         r = np.log([m.sigma for m in measured]) - np.log(line[:k])
         rho = -float(c[:k] @ r) / float(c[k:].sum())
     target = float(line[k]) * math.exp(rho)
-    x = np.log([m.dx for m in measured])
-    y = np.log([m.sigma**2 * m.ppc for m in measured])
-    if np.unique(x).size < 2:
-        alpha, log_c, fitted = 1.0, float(np.mean(y - x)), False
-    else:
-        alpha, log_c = (float(v) for v in np.polyfit(x, y, 1))
-        fitted = True
-    ppc = math.exp(log_c) * dx_next**alpha / target**2
+    model = spread.fit(
+        np.array([m.dx for m in measured]),
+        np.array([m.ppc for m in measured]),
+        np.array([m.sigma for m in measured]),
+        gamma=1.0,
+    )
+    ppc = model.ppc(dx_next, target)
+    alpha, fitted = model.alpha, model.alpha_fitted
     return Decision(ppc, target, alpha, fitted)
 
 
-def level_spread(rule: ParcelRule, campaign: Campaign, jobs: list[Job]) -> float:
-    """The spread of the rule's metric over the seeds of one level (``metrics.cell_spread``)."""
+ROUNDOFF = 1e-10
+"""A level's spread at most this fraction of the norm of its seed mean is round-off: the seeds
+do not change the metric (a spray without a sampled quantity), and no parcel number steers it."""
+
+
+def level_spread(rule: ParcelRule, campaign: Campaign, jobs: list[Job]) -> tuple[float, float]:
+    """The spread of the rule's metric over the seeds of one level (``metrics.cell_spread``)
+    and the norm of their mean, its scale."""
     metric = next(m for m in campaign.metric if m.name == rule.metric)
     samples = []
     for job in jobs:
@@ -118,7 +127,8 @@ def level_spread(rule: ParcelRule, campaign: Campaign, jobs: list[Job]) -> float
                 samples.append(metrics.field_at(ds, metric.field, metric.time))
             else:
                 samples.append(np.asarray(ds[metric.series].values, float))
-    return metrics.cell_spread(samples, metric.norm)
+    scale = metrics.norm(np.mean(samples, axis=0), metric.norm)
+    return metrics.cell_spread(samples, metric.norm), scale
 
 
 class AdaptiveRules:
@@ -188,7 +198,17 @@ class AdaptiveRules:
                     "to retry them"
                 )
                 continue
-            sigma = level_spread(rule, self.campaign, mine)
+            sigma, scale = level_spread(rule, self.campaign, mine)
+            if not sigma > ROUNDOFF * scale:
+                self.stopped.add(rule.name)
+                self.note(
+                    f"adaptive rule {rule.name}: the {rule.metric} spread at nx = {nx} is "
+                    f"{sigma:.3g}, round-off against its mean {scale:.3g}: the seeds do not "
+                    "change this metric, so no parcel number steers it and the next levels are"
+                    " not run; give the case a sampled quantity (sizes, directions) or steer"
+                    " another metric"
+                )
+                continue
             measured = self.measured[rule.name]
             measured.append(Measured(self.length / nx, self.ppc(nx, decided[nx]), sigma))
             following = levels[levels.index(nx) + 1]

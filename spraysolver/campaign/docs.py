@@ -145,22 +145,34 @@ An **adaptive** rule (`rule = "adaptive"`, `order = P` or `error = E`, `metric =
 `n_ref`, `nx_ref`) decides its parcels level by level. Its levels run one after the
 other: the first gets `n_ref` parcels per source at `nx_ref`'s parcels per cell; when all
 seeds of a level have completed, the campaign measures the spread of `metric` there,
-refits `sigma^2 = C dx^alpha / ppc` to the levels measured so far (`alpha = 1` assumed
-while only one is), and gives the next level the parcels that keep the least-squares
-spread order at `P` (or that reach the spread `E` at the finest level). It prints its
-plan and each decision; `campaign.nc` records the parcels of every level
-(`n_parcels_target`) and the `b` they amount to. The decisions depend on the run files
+refits `sigma^2 = C dx^alpha / ppc` to the rule's own levels measured so far (`alpha = 1`
+assumed while only one is; along one rule's levels `gamma` below cannot be told from
+`alpha`, and the effective `alpha` is what the next level on the same line needs), and
+gives the next level the parcels that keep the least-squares spread order at `P` (or that
+reach the spread `E` at the finest level). It prints its plan and each
+decision; `campaign.nc` records the parcels of every level (`n_parcels_target`) and the `b`
+they amount to. The decisions depend on the run files
 only, so a resumed campaign decides the same on any executor and reuses what completed.
-The other rules run alongside the first level.
+The other rules run alongside the first level. A level whose spread is round-off against
+the metric's mean (a case that samples nothing, so every seed gives the same fields) stops
+the rule with a note: no parcel number steers it.
 
-`plan` fits the spread model `sigma^2 = C dx^alpha / ppc` to the measured per-cell spread
-of one rule over its levels: `alpha = 1` is the transient regime of the paper, where the
-parcels cross many cells relative to the gas during their life and the noise of successive
-steps averages out; `alpha = 0` is a spray that moves with the gas, whose noise does not
-average in time. For a target order `p` (and a target spread at one level, by default the
-measured one at the finest level) it prints the parcels per cell, the total parcels and
-the wall time per run of each level, and the `[parcels]` rule that gives them (`power`
-with `b = 2p - alpha`, and `expected_order = p`); a level that would get fewer than one
+`plan` fits the spread model `sigma^2 = C dx^alpha / ppc^gamma` to the measured per-cell
+spread of every level of the rules named by `--fit` (default: all; leave out rules of
+another sampling, whose spread follows another law). `gamma = 1` is the variance of a mean
+of independent parcels; `alpha = 1` is the transient regime of the paper, where the parcels
+cross many cells relative to the gas during their life and the noise of successive steps
+averages out; `alpha = 0` is a spray that moves with the gas, whose noise does not average
+in time, and a negative `alpha` one whose noise grows under refinement. Both are fitted by
+least squares on `log sigma^2`; what the pilot cannot determine is assumed and said in a
+warning: `gamma = 1` when the fitted rules' levels lie on one line `ppc ∝ dx^-b` (a single
+`power` rule) or when the fitted `gamma` is not positive beyond two standard errors, and
+`alpha = 1` with a single cell size. For a target order `p` (and a target spread at one
+level, by default the one measured at the finest level of `--rule`) it prints for each
+level the planned spread with its 95 % prediction band (Student's t on the fit's residual
+degrees of freedom; none when it has none), the parcels per cell, the total parcels and the
+wall time per run, and the `[parcels]` rule that gives them (`power` with `b = (2p - alpha)
+/ gamma`, and `expected_order = p`); a level that would get fewer than one
 parcel per cell is named in a warning. The wall time comes from seconds per step, per
 cell-step and per parcel-step fitted by non-negative least squares to the runs' `run.json` (`steps`,
 `cell_steps`, `parcel_steps`, and `wall_time_s` less `startup_s`, the compilation and

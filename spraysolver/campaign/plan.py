@@ -1,26 +1,22 @@
 """``spraysolver campaign plan DIR --order P``: parcel budgets and cost for a target order.
 
-Spread model. The statistical error of a field is modelled as ``sigma^2 = C dx^alpha / ppc``
-(``ppc`` the parcels per cell). ``1 / ppc`` is the variance of a mean of ``ppc`` independent
-samples; ``dx^alpha`` says how much more the gas averages. A gas element gathers what the
-parcels it meets deposit; when they cross many cells relative to the gas during their life,
-it meets ``ppc`` times (relative path / ``dx``) of them, each giving a share ``dx`` / (relative
-path) of its mass, and the variance falls like ``dx / ppc``: ``alpha = 1``, the transient
-result of Schmidt & Bedford (2018) (``docs/theory.md``). When the parcels move with the gas, an
-element keeps the parcels it started with and the variance does not average down: ``alpha =
-0`` (``docs/convergence-study.md`` measures both). ``C`` and ``alpha`` are fitted to the
-campaign, by least squares on ``log(sigma^2 ppc) = log C + alpha log dx`` over the levels of
-one rule where the per-cell spread over seeds (``M_cell_std`` of ``campaign.nc``) was
-measured, so the plan uses the regime the case is in, not an assumed one (``alpha = 1`` with a
-warning when only one level was measured).
+Spread model (``spraysolver.campaign.spread``): ``sigma^2 = C dx^alpha / ppc^gamma``, fitted
+by least squares to the per-cell spread over seeds (``M_cell_std`` of ``campaign.nc``) of every
+level of the rules given with ``--fit`` (default: all of the campaign's rules), so the plan
+uses the regime the case is in, not an assumed one: ``alpha`` may come out negative (a spray
+whose noise does not average down under refinement) and ``gamma`` other than 1. What the
+pilot cannot determine is assumed and said (``gamma = 1`` when the fitted rules do not
+separate cell size from parcels per cell; ``alpha = 1`` with a single cell size), and every
+planned level gets the 95 % prediction band of the spread it will show.
 
 For a target order ``p`` and a target error ``E`` at level ``nx_at`` (default: the spread
 measured at the finest level), each level needs
 
-    sigma(nx) = E (dx / dx_at)^p,    ppc(nx) = C dx^alpha / sigma(nx)^2,    N(nx) = ppc * cells
+    sigma(nx) = E (dx / dx_at)^p,   ppc(nx) = (C dx^alpha / sigma(nx)^2)^(1/gamma),   N = ppc cells
 
-which is the rule ``power`` with ``b = 2p - alpha`` (the paper's ``target-order``, ``b = 2p - 1``,
-when ``alpha = 1``) and ``n_ref = N(nx_at) / sources`` at ``nx_ref = nx_at``.
+which is the rule ``power`` (parcels per cell ``∝ dx^-b``) with ``b = (2p - alpha) / gamma``
+(the paper's ``target-order``, ``b = 2p - 1``, when ``alpha = gamma = 1``) and ``n_ref =
+N(nx_at) / sources`` at ``nx_ref = nx_at``.
 
 Cost (``spraysolver.campaign.cost``): seconds per step, cell-step and parcel-step fitted to
 the campaign's ``run.json`` records. The steps grow like ``nx`` (CFL): ``steps = k nx``; the
@@ -34,66 +30,14 @@ from __future__ import annotations
 import argparse
 import sys
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-from spraysolver.campaign import cost
+from spraysolver.campaign import cost, spread
 from spraysolver.campaign.jobs import CAMPAIGN_NC
 from spraysolver.case.errors import ConfigError
-
-
-@dataclass(frozen=True)
-class SpreadModel:
-    """``sigma^2 = C dx^alpha / ppc``, fitted; ``alpha_se`` its standard error (nan if the
-    fit had no residual degree of freedom), ``alpha_fitted`` false when assumed (= 1)."""
-
-    C: float
-    alpha: float
-    alpha_se: float
-    alpha_fitted: bool
-
-    def ppc(self, dx: float, sigma: float) -> float:
-        return self.C * dx**self.alpha / sigma**2
-
-    def outside_model(self) -> str | None:
-        """Why the fit contradicts the model, or ``None``. The model's ``alpha`` is the
-        fraction ``l / (dx + l)`` of a gas element's deposit that comes from parcels met
-        along their relative path ``l`` (docs/convergence-study.md, "Injected sprays"), so
-        it lies in ``[0, 1]``; a fit more than two standard errors outside says the
-        spread does not fall like ``1 / ppc`` (low-discrepancy sampling such as ``sobol``
-        falls faster), and a plan built on it extrapolates a law the pilot does not follow."""
-        if not self.alpha_fitted:
-            return None
-        margin = 2 * self.alpha_se if np.isfinite(self.alpha_se) else 0.0
-        if self.alpha - margin <= 1.0 and self.alpha + margin >= 0.0:
-            return None
-        return (
-            f"alpha = {self.alpha:.3g} is outside the model's [0, 1]: this rule's spread does "
-            "not fall like 1/ppc (as with low-discrepancy sampling), so the parcels and costs "
-            "below extrapolate a law the pilot does not follow; measure the next level before "
-            "relying on them"
-        )
-
-
-def fit_spread(dx: np.ndarray, ppc: np.ndarray, sigma: np.ndarray) -> SpreadModel:
-    """The spread model of the levels where ``sigma`` is finite and positive."""
-    ok = np.isfinite(sigma) & (sigma > 0)
-    if not ok.any():
-        raise ValueError("no measured spread (needs 2 or more seeds)")
-    y = np.log(sigma[ok] ** 2 * ppc[ok])
-    x = np.log(dx[ok])
-    if np.unique(x).size < 2:
-        return SpreadModel(float(np.exp(np.median(y - x))), 1.0, np.nan, False)
-    slope, intercept = np.polyfit(x, y, 1)
-    dof = x.size - 2
-    se = np.nan
-    if dof > 0:
-        residual = y - (intercept + slope * x)
-        se = float(np.sqrt(residual @ residual / dof / np.sum((x - x.mean()) ** 2)))
-    return SpreadModel(float(np.exp(intercept)), float(slope), se, True)
 
 
 def _runs_of(directory: Path, rule: str) -> list[tuple[int, cost.Timing]]:
@@ -146,13 +90,20 @@ def plan(args: argparse.Namespace) -> int:
         raise ConfigError(path, "--rule", f"must be one of {', '.join(rules)} (got {rule!r})")
     if not args.order > 0:
         raise ConfigError("--order", "", f"must be a number > 0 (got {args.order})")
-    dx = ds["dx"].values
+    fitted = args.fit or rules
+    for name in fitted:
+        if name not in rules:
+            allowed = ", ".join(rules)
+            raise ConfigError(path, "--fit", f"must name rules of {allowed} (got {name!r})")
     sigma = ds[f"{metric}_cell_std"].sel(rule=rule).values
-    ppc = ds["n_parcels_target"].sel(rule=rule).values / ds["n_cells"].values
     try:
-        spread = fit_spread(dx, ppc, sigma)
+        model = fit_model(ds, metric, fitted)
     except ValueError as err:
-        raise ConfigError(path, metric, f"rule {rule}: {err}") from None
+        raise ConfigError(path, metric, f"rules {', '.join(fitted)}: {err}") from None
+    undetermined = None
+    if model.gamma_fitted and not _surely_positive(model):
+        undetermined = model
+        model = fit_model(ds, metric, fitted, gamma=1.0)
     ok = np.isfinite(sigma) & (sigma > 0)
     length = float(ds.attrs["domain_length_x"])
     nx_levels = np.asarray(ds["nx"].values)
@@ -171,53 +122,55 @@ def plan(args: argparse.Namespace) -> int:
     cells_per_nx = float(ds["n_cells"].values[0]) / float(nx_levels[0]) ** dim
     base = tomllib.loads(ds.attrs["base_case_toml"])
     sources = len(base["spray"].get("cloud", [])) + len(base["spray"].get("injector", []))
-    model, k, occupancy = _cost_inputs(directory, ds)
+    costs, k, occupancy = _cost_inputs(directory, ds)
     seeds = args.seeds or ds.sizes["seed"]
     units = ds[metric].attrs.get("units", "1")
-    b = 2 * args.order - spread.alpha
+    b = (2 * args.order - model.alpha) / model.gamma
     print(f"plan for order p = {args.order:g}: {metric} spread {target:.4g} {units} at nx = {at}")
-    if spread.alpha_fitted:
-        band = f" +- {spread.alpha_se:.2g}" if np.isfinite(spread.alpha_se) else ""
+    print(f"spread model fitted on rule(s) {', '.join(fitted)}: {model.describe()}")
+    for line in assumptions(model):
+        print(f"warning: {line}", file=sys.stderr)
+    if undetermined is not None:
         print(
-            f"spread model sigma^2 = C dx^alpha / ppc fitted on rule {rule}: C = {spread.C:.4g},"
-            f" alpha = {spread.alpha:.4g}{band} (1: parcels cross many cells relative to the"
-            " gas; 0: they move with it)"
-        )
-    else:
-        print(
-            f"warning: rule {rule} has a measured spread at one level only; alpha = 1 assumed"
-            f" (the paper's transient regime), C = {spread.C:.4g}",
+            f"warning: the pilot's fitted gamma = {undetermined.gamma:.3g} +-"
+            f" {undetermined.gamma_se:.2g} is not surely positive (a spread that does not fall"
+            " with more parcels cannot be planned for): gamma = 1 assumed; more seeds or a"
+            " rule whose parcels differ more would measure it",
             file=sys.stderr,
         )
-    contradiction = spread.outside_model()
-    if contradiction is not None:
-        print(f"warning: rule {rule}: {contradiction}", file=sys.stderr)
-    t_step, t_cell, t_parcel = model.coefficients
+    t_step, t_cell, t_parcel = costs.coefficients
     print(
         f"cost per step = {t_step:.3g} s + {t_cell:.3g} s x cells + {t_parcel:.3g} s x parcels"
-        f" (fitted to {model.runs} runs), start-up {model.startup_s:.3g} s per run;"
+        f" (fitted to {costs.runs} runs), start-up {costs.startup_s:.3g} s per run;"
         f" steps = {k:.3g} x nx; parcels in flight = {occupancy[rule]:.3g} x N"
     )
-    print(f"{'nx':>8}{'spread':>12}{'ppc':>12}{'parcels':>14}{'steps':>10}{'s/run':>12}")
+    print(
+        f"{'nx':>8}{'spread':>12}{'95% band':>24}{'ppc':>12}{'parcels':>14}{'steps':>10}"
+        f"{'s/run':>12}"
+    )
     total, undetermined, sparse = 0.0, [], []
     for nx in levels:
         h = length / nx
         s = target * (h / dx_at) ** args.order
         cells = cells_per_nx * nx**dim
-        n_ppc = spread.ppc(h, s)
+        n_ppc = model.ppc(h, s)
+        low, high = model.band(h, n_ppc)
+        band = f"{low:.4g}..{high:.4g}" if np.isfinite(low) else "(none)"
         parcels = n_ppc * cells
         steps = k * nx
         work = cost.Work(steps, steps * cells, steps * parcels * occupancy[rule])
-        guess = model.predict(work)
-        wall = guess.seconds + model.startup_s
+        guess = costs.predict(work)
+        wall = guess.seconds + costs.startup_s
         total += wall * seeds
         figure = f"{wall:.3g}" if guess.determined else f"{wall:.3g} (?)"
         if not guess.determined:
             undetermined.append((nx, guess))
         if n_ppc < 1:
             sparse.append((nx, n_ppc, parcels))
-        print(f"{nx:>8}{s:>12.4g}{n_ppc:>12.4g}{parcels:>14.4g}{steps:>10.0f}{figure:>12}")
-    n_ref = spread.ppc(dx_at, target) * cells_per_nx * at**dim / sources
+        print(
+            f"{nx:>8}{s:>12.4g}{band:>24}{n_ppc:>12.4g}{parcels:>14.4g}{steps:>10.0f}{figure:>12}"
+        )
+    n_ref = model.ppc(dx_at, target) * cells_per_nx * at**dim / sources
     print(
         f'as a rule: rule = "power", exponent = {b:.4g}, n_ref = {n_ref:.4g}, '
         f"nx_ref = {at}, expected_order = {args.order:g}  (per source, {sources} source(s))"
@@ -245,3 +198,46 @@ def plan(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return 0
+
+
+def fit_model(
+    ds: xr.Dataset, metric: str, rules: list[str], gamma: float | None = None
+) -> spread.SpreadModel:
+    """The spread model of ``metric`` fitted to every measured level of ``rules`` (``gamma``
+    fixed if given)."""
+    dx, ppc, sigma = [], [], []
+    for rule in rules:
+        dx.append(ds["dx"].values)
+        ppc.append(ds["n_parcels_target"].sel(rule=rule).values / ds["n_cells"].values)
+        sigma.append(ds[f"{metric}_cell_std"].sel(rule=rule).values)
+    return spread.fit(np.concatenate(dx), np.concatenate(ppc), np.concatenate(sigma), gamma)
+
+
+def _surely_positive(model: spread.SpreadModel) -> bool:
+    """Whether the fitted ``gamma`` is positive beyond two standard errors (beyond nothing
+    when the fit has no residual degree of freedom)."""
+    margin = 2 * model.gamma_se if np.isfinite(model.gamma_se) else 0.0
+    return model.gamma - margin > 0
+
+
+def assumptions(model: spread.SpreadModel) -> list[str]:
+    """What the pilot could not determine, as warnings."""
+    said = []
+    if not model.alpha_fitted:
+        said.append(
+            "the spread was measured at one cell size only: alpha = 1 assumed (the paper's"
+            " transient regime); measure a second level before relying on the plan"
+        )
+    elif not model.separable:
+        said.append(
+            "the fitted rules do not separate cell size from parcels per cell (their levels"
+            " lie on one line ppc ∝ dx^-b): gamma = 1 assumed, so alpha is their effective"
+            " exponent and the plan is sure only along their own b; fit a second rule whose"
+            " parcels grow differently (e.g. fixed-total beside fixed-per-cell) to measure gamma"
+        )
+    if model.dof <= 0:
+        said.append(
+            "the fit has no residual degree of freedom, so the spreads below have no"
+            " prediction band; measure another level or rule"
+        )
+    return said

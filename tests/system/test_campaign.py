@@ -295,16 +295,23 @@ def test_report_and_plan_from_a_campaign(tmp_path, capsys):
     assert cli.main(plan) == 0
     lines = capsys.readouterr().out.splitlines()
     rows = [line.split() for line in lines if line.split() and line.split()[0].isdigit()]
-    ppc = [float(r[2]) for r in rows]
-    alpha = float(next(line for line in lines if "alpha =" in line).split("alpha = ")[1].split()[0])
+    ppc = [float(r[3]) for r in rows]
+    model = next(line for line in lines if "sigma^2 = C dx^alpha / ppc^gamma" in line)
+    alpha = float(model.split("alpha = ")[1].split()[0].rstrip(","))
+    gamma = float(model.split("gamma = ")[1].split()[0].rstrip(","))
     exponent = float(
         next(line for line in lines if "exponent =" in line).split("exponent = ")[1].split(",")[0]
     )
-    # sigma^2 = C dx^alpha / ppc at sigma ∝ dx^p: ppc ∝ dx^(alpha - 2p), so ppc grows by
-    # 2^(2p - alpha) per halving of dx and the rule's exponent is b = 2p - alpha (exactly by the
-    # model; the tolerances are the rounding of the 4 printed digits of ppc and alpha)
-    assert np.allclose(np.array(ppc[1:]) / ppc[:-1], 2.0 ** (2 - alpha), rtol=2e-3)
-    assert exponent == pytest.approx(2 - alpha, abs=1e-3)
+    # sigma^2 = C dx^alpha / ppc^gamma at sigma ∝ dx^p: ppc ∝ dx^((alpha - 2p) / gamma), so ppc
+    # grows by 2^((2p - alpha) / gamma) per halving of dx and the rule's exponent is that
+    # power (exactly by the model; the tolerances are the rounding of the 4 printed digits)
+    b = (2 - alpha) / gamma
+    assert np.allclose(np.array(ppc[1:]) / ppc[:-1], 2.0**b, rtol=3e-3)
+    assert exponent == pytest.approx(b, abs=2e-3)
+    # every planned level has a 95 % band around its planned spread
+    for row in rows:
+        low, high = (float(v) for v in row[2].split(".."))
+        assert low < float(row[1]) < high
 
 
 def test_report_of_a_directory_without_campaign_is_bad_input(tmp_path, capsys):
@@ -475,3 +482,34 @@ def test_bad_adaptive_rules_are_one_line(tmp_path, capsys, change, key, words):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f": {key}: " in err and words in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_an_adaptive_rule_stops_on_a_spread_the_seeds_do_not_change(tmp_path, capsys):
+    # a monodisperse point nozzle with no cone samples nothing: every seed gives the same
+    # fields to round-off, and a rule steering that spread would choose its parcels from
+    # round-off (it once asked for 2357 parcels per cell); it must stop and say why
+    case = (CASES / "comoving-spray-1d" / "case.toml").read_text(encoding="utf-8")
+    start = case.index("size = {")
+    case = (
+        case[:start]
+        + 'size = { type = "monodisperse", d = 8.0e-6 }'
+        + case[case.index("\n", start) :]
+    )
+    (tmp_path / "case").mkdir()
+    (tmp_path / "case" / "case.toml").write_text(case, encoding="utf-8")
+    text = CAMPAIGN.replace(f'case = "{CASE}"', f'case = "{tmp_path / "case"}"')
+    text = text.replace("levels = [16, 32]", "levels = [16, 32, 64]").replace(
+        "nx = 64\n", "nx = 128\n"
+    )
+    text = text.replace(
+        'name = "ppc"\nrule = "fixed-per-cell"\nn_ref = 64\nnx_ref = 16',
+        'name = "adapt"\nrule = "adaptive"\norder = 1.0\nmetric = "Yv_L1"\nn_ref = 64\nnx_ref = 16',
+    )
+    path, out = write(tmp_path, text), tmp_path / "out"
+    cli.main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"])
+    printed = capsys.readouterr().out
+    assert "round-off against its mean" in printed and "nx = 16" in printed
+    ds = _data(out / "campaign.nc")
+    # the level after the stop was never decided nor run
+    assert np.isnan(ds["n_parcels_target"].sel(rule="adapt", nx=32))
+    assert not (out / "runs" / "adapt" / "nx32").exists()

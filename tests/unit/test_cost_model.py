@@ -14,7 +14,6 @@ from helpers import CASES
 
 from spraysolver import cli
 from spraysolver.campaign import cost
-from spraysolver.campaign.plan import fit_spread
 
 TRUE = np.array([2e-4, 4e-7, 3e-7])  # s per step, per cell-step, per parcel-step
 
@@ -73,41 +72,6 @@ def test_a_single_fixed_per_cell_rule_cannot_separate_cells_from_parcels():
 def test_an_empty_pilot_is_refused():
     with pytest.raises(ValueError, match="no completed run"):
         cost.fit([])
-
-
-def test_spread_model_recovers_its_exponent_and_constant():
-    dx = 1.0 / np.array([16, 32, 64, 128])
-    for alpha in (0.0, 0.5, 1.0):
-        ppc = 8 * (dx[0] / dx) ** 1.0  # b = 1
-        sigma = np.sqrt(0.3 * dx**alpha / ppc)
-        model = fit_spread(dx, ppc, sigma)
-        # exact data: the log-linear least squares recovers both to round-off
-        assert model.alpha == pytest.approx(alpha, abs=1e-12)
-        assert model.C == pytest.approx(0.3, rel=1e-12)
-        assert model.alpha_se == pytest.approx(0.0, abs=1e-10)
-    one = fit_spread(dx[:1], np.array([8.0]), np.array([0.01]))
-    assert not one.alpha_fitted and one.alpha == 1.0  # assumed, and flagged as such
-    with pytest.raises(ValueError, match="no measured spread"):
-        fit_spread(dx, dx, np.full(4, np.nan))
-
-
-def test_a_spread_that_does_not_fall_like_one_over_ppc_is_flagged():
-    dx = 1.0 / np.array([16, 32, 64, 128])
-    ppc = 8 * (dx[0] / dx) ** 1.0  # b = 1
-    # inside the model: alpha from 0 (parcels move with the gas) to 1 (the paper's regime)
-    for alpha in (0.0, 0.45, 1.0):
-        assert fit_spread(dx, ppc, np.sqrt(0.3 * dx**alpha / ppc)).outside_model() is None
-    # the measured Sobol' spread of the injected 1D spray (b = 1, spread order 1.69) reads
-    # alpha = 2.38: it falls faster than 1/ppc, which the model cannot describe
-    sigma = 1e-4 * (dx / dx[0]) ** 1.69
-    message = fit_spread(dx, ppc, sigma).outside_model()
-    assert message is not None and "outside the model's [0, 1]" in message
-    # a noisy fit whose interval still reaches [0, 1] is not flagged
-    rng = np.random.default_rng(3)
-    noisy = np.sqrt(0.3 * dx**1.1 / ppc) * np.exp(0.3 * rng.standard_normal(4))
-    model = fit_spread(dx, ppc, noisy)
-    assert model.alpha - 2 * model.alpha_se <= 1.0
-    assert model.outside_model() is None
 
 
 def test_run_json_records_the_work_of_a_real_run(tmp_path):

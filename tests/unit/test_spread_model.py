@@ -1,0 +1,99 @@
+"""The spread model ``sigma^2 = C dx^alpha / ppc^gamma`` of ``campaign plan``: exact recovery,
+what a pilot cannot determine, and prediction bands that cover."""
+
+import numpy as np
+import pytest
+
+from spraysolver.campaign import spread
+
+NX = np.array([16, 32, 64, 128])
+DX = 0.05 / NX
+
+
+def law(C, alpha, gamma, dx, ppc):
+    return np.sqrt(C * dx**alpha / ppc**gamma)
+
+
+def pilot(b_of_rules, n_ref=32.0, levels=NX):
+    """The (dx, ppc) of rules whose parcels per cell grow like nx^b, from n_ref at 16 cells."""
+    dx = np.concatenate([0.05 / levels for _ in b_of_rules])
+    ppc = np.concatenate([n_ref * (levels / 16.0) ** b for b in b_of_rules])
+    return dx, ppc
+
+
+@pytest.mark.parametrize("alpha", [-0.3, 0.0, 0.5, 1.0])
+@pytest.mark.parametrize("gamma", [0.8, 1.0, 1.7])
+def test_two_rules_recover_alpha_gamma_and_c_exactly(alpha, gamma):
+    dx, ppc = pilot([0.0, 1.0])  # fixed-per-cell and b = 1: they separate dx from ppc
+    model = spread.fit(dx, ppc, law(2e-3, alpha, gamma, dx, ppc))
+    # exact data: the log-linear least squares recovers all three to round-off
+    assert model.alpha_fitted and model.gamma_fitted
+    assert model.alpha == pytest.approx(alpha, abs=1e-10)
+    assert model.gamma == pytest.approx(gamma, abs=1e-10)
+    assert model.C == pytest.approx(2e-3, rel=1e-9)
+    assert model.ppc(DX[2], model.sigma(DX[2], 50.0)) == pytest.approx(50.0, rel=1e-12)
+
+
+def test_one_power_rule_sees_only_its_effective_alpha():
+    # ppc ∝ dx^-b puts every level on one line, where sigma^2 ppc ∝ dx^(alpha - b (1 - gamma)):
+    # gamma cannot be fitted, is assumed 1 and flagged, and alpha is the line's effective one
+    alpha, gamma, b = 0.39, 1.19, 2.0
+    dx, ppc = pilot([b])
+    model = spread.fit(dx, ppc, law(2e-3, alpha, gamma, dx, ppc))
+    assert not model.gamma_fitted and model.gamma == 1.0
+    assert model.alpha == pytest.approx(alpha - b * (1 - gamma), abs=1e-10)
+    # the effective law is exact along the rule's own line ...
+    on_line = 32.0 * (256 / 16) ** b
+    truth = law(2e-3, alpha, gamma, 0.05 / 256, on_line)
+    assert model.sigma(0.05 / 256, on_line) == pytest.approx(truth, rel=1e-9)
+    # ... and wrong off it: at a fixed mesh with 16x the parcels it is 16^((gamma - 1) / 2)
+    # = 1.30x too high, which is why the plan warns
+    off = model.sigma(0.05 / 256, 16 * on_line) / law(2e-3, alpha, gamma, 0.05 / 256, 16 * on_line)
+    assert off == pytest.approx(16 ** ((gamma - 1) / 2), rel=1e-9)
+
+
+def test_one_level_assumes_the_transient_alpha():
+    model = spread.fit(DX[:1], np.array([8.0]), np.array([0.01]))
+    assert not model.alpha_fitted and model.alpha == 1.0 and not model.gamma_fitted
+    assert np.isnan(model.band(DX[1], 16.0)).all()  # no residual degree of freedom, no band
+    with pytest.raises(ValueError, match="no measured spread"):
+        spread.fit(DX, DX, np.full(4, np.nan))
+
+
+def test_the_rule_dependence_of_a_gamma_one_fit_is_removed_by_the_pooled_fit():
+    # the cone spray's pattern: a gamma = 1 fit per rule gives alpha rising with b by
+    # (gamma - 1) per unit of b; one pooled fit of all rules gives a single alpha and gamma
+    alpha, gamma = 0.39, 1.19
+    rules = [0.0, 1.0, 2.0, 3.0]
+    per_rule = []
+    for b in rules:
+        dx, ppc = pilot([b], levels=NX[:3])
+        per_rule.append(spread.fit(dx, ppc, law(1e-3, alpha, gamma, dx, ppc)).alpha)
+    assert np.diff(per_rule) == pytest.approx([gamma - 1] * 3, abs=1e-10)
+    dx, ppc = pilot(rules, levels=NX[:3])
+    pooled = spread.fit(dx, ppc, law(1e-3, alpha, gamma, dx, ppc))
+    assert (pooled.alpha, pooled.gamma) == pytest.approx((alpha, gamma), abs=1e-10)
+
+
+@pytest.mark.parametrize("noise", [0.05, 0.2])
+def test_prediction_bands_of_the_next_level_cover(noise):
+    # a pilot of three rules on 16-64 cells predicts the 128-cell spread of each rule. The
+    # measured spreads carry log-normal seed noise (relative sd `noise`). Over 400 pilots the
+    # 95 % bands must cover 90-98 % of the next-level spreads: the binomial sd of a coverage
+    # over 1200 predictions (correlated by threes) is below 0.011, so 0.90 and 0.98 are more
+    # than 2.5 sd from 0.95. Measured when the test was written: 0.9525 at both noise levels;
+    # without the leverage term 0.825, with a normal quantile instead of t(6) 0.900
+    rng = np.random.default_rng(20261222)
+    alpha, gamma, C = 0.2, 1.2, 1e-3
+    rules = [0.0, 1.0, 2.0]
+    dx, ppc = pilot(rules, levels=NX[:3])
+    truth = law(C, alpha, gamma, dx, ppc)
+    next_ppc = 32.0 * (128 / 16.0) ** np.array(rules)
+    inside = []
+    for _ in range(400):
+        model = spread.fit(dx, ppc, truth * np.exp(noise * rng.standard_normal(truth.size)))
+        for n in next_ppc:
+            measured = law(C, alpha, gamma, DX[3], n) * np.exp(noise * rng.standard_normal())
+            low, high = model.band(DX[3], n)
+            inside.append(low <= measured <= high)
+    assert 0.90 <= np.mean(inside) <= 0.98
