@@ -16,11 +16,15 @@ checkpoint by the run that stopped are written again, identically, at the same p
 Format: a NumPy ``.npz`` archive of plain arrays (numbers and text), read with
 ``allow_pickle=False``, so loading a checkpoint cannot run code, whoever wrote it. Before
 anything is used the archive is verified: the zip CRC of every member, a SHA-256 over every
-array (names, dtypes, shapes and bytes) stored in the archive, the format version, the
-resolved case text, and the shapes against the run. A checkpoint that fails any check is
-refused (``CheckpointError``; the command line exits 2 with one line). The digests of the
-output records let ``--resume`` check that ``fields.nc`` and ``parcels.nc`` still hold, bit
-for bit, what the run wrote before the checkpoint.
+array (names, dtypes, shapes and bytes) stored in the archive (accidents), the signature of
+that SHA-256 with the user's key (``spraysolver.signing``: edits, since the key is not in
+the output directory; ``trust`` accepts a checkpoint signed with another key), the format
+version, the resolved case text and the progress record, and the shapes against the run;
+then the restored values are checked for sense whatever the signature
+(``spraysolver.restore_checks``). A checkpoint that fails any check is refused
+(``CheckpointError``; the command line exits 2 with one line). The digests of the output
+records let ``--resume`` check that ``fields.nc`` and ``parcels.nc`` still hold, bit for
+bit, what the run wrote before the checkpoint.
 
 The archive is written to a temporary name, flushed to disk and renamed over the old
 checkpoint (``os.replace`` is atomic on POSIX), so a kill at any moment leaves either the
@@ -40,12 +44,18 @@ from typing import Any
 
 import numpy as np
 
+from spraysolver import signing
 from spraysolver.output import CHECKPOINT_FILE
 
-FORMAT = 2
-"""Version of the checkpoint layout; a different version is refused (1 was a pickle)."""
+FORMAT = 3
+"""Version of the checkpoint layout; a different version is refused (1 was a pickle, 2 was
+not signed)."""
 
 DIGEST_KEY = "sha256"
+SIGNER_KEY = "signed_by"
+"""The name of the key that signed the checkpoint (``signing.key_id``)."""
+SIGNATURE_KEY = "signature"
+"""HMAC-SHA256 of the SHA-256 with that key (``signing.sign``)."""
 
 
 @dataclass
@@ -90,6 +100,8 @@ def save(out_dir: Path, case_toml: str, state: dict[str, np.ndarray], progress: 
         **{f"state/{k}": np.asarray(v) for k, v in state.items()},
     }
     arrays[DIGEST_KEY] = np.array(_digest(arrays))
+    signer, signature = signing.sign(str(arrays[DIGEST_KEY]))
+    arrays[SIGNER_KEY], arrays[SIGNATURE_KEY] = np.array(signer), np.array(signature)
     try:
         with open(tmp, "wb") as handle:
             np.savez(handle, allow_pickle=False, **arrays)
@@ -102,9 +114,12 @@ def save(out_dir: Path, case_toml: str, state: dict[str, np.ndarray], progress: 
     return path
 
 
-def load(out_dir: Path, case_toml: str) -> tuple[dict[str, np.ndarray], Progress]:
+def load(
+    out_dir: Path, case_toml: str, trust: bool = False
+) -> tuple[dict[str, np.ndarray], Progress]:
     """The state (name -> array) and progress of the checkpoint, verified (module
-    docstring); ``CheckpointError`` says what failed."""
+    docstring); ``CheckpointError`` says what failed. With ``trust`` a checkpoint signed
+    with another user's key (or on another machine) is accepted; every other check stays."""
     path = Path(out_dir) / CHECKPOINT_FILE
     if not path.is_file():
         raise CheckpointError(f"{path}: no checkpoint to resume from")
@@ -113,22 +128,74 @@ def load(out_dir: Path, case_toml: str) -> tuple[dict[str, np.ndarray], Progress
             arrays = {name: archive[name] for name in archive.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as err:
         raise CheckpointError(f"{path}: damaged checkpoint, cannot be read ({err})") from None
+    signer, signature = arrays.pop(SIGNER_KEY, None), arrays.pop(SIGNATURE_KEY, None)
     stored = arrays.pop(DIGEST_KEY, None)
-    if stored is None or stored.dtype.kind != "U" or str(stored) != _digest(arrays):
+    digest = _digest(arrays)
+    if stored is None or stored.dtype.kind != "U" or str(stored) != digest:
         raise CheckpointError(f"{path}: damaged checkpoint (its SHA-256 checksum does not match)")
-    try:
-        meta = json.loads(str(arrays.pop("meta")))
-        version = meta["format"]
-    except (KeyError, ValueError, TypeError):
-        raise CheckpointError(f"{path}: not a spraysolver checkpoint") from None
-    if version != FORMAT:
-        raise CheckpointError(f"{path}: written by another version (format {FORMAT} expected)")
+    meta = _meta(path, arrays.pop("meta", None))
     if meta["case_toml"] != case_toml:
         raise CheckpointError(
             f"{path}: written for a different case; resume with the same case.toml and --set"
         )
+    _check_signature(path, digest, signer, signature, trust)
     state = {k.removeprefix("state/"): v for k, v in arrays.items()}
-    return state, Progress(**meta["progress"])
+    return state, meta["progress"]
+
+
+def _meta(path: Path, stored: np.ndarray | None) -> dict[str, Any]:
+    """The ``meta`` record of a checkpoint: its format, case text and ``Progress``, each of
+    the type it must have."""
+    try:
+        meta = json.loads(str(stored)) if stored is not None and stored.dtype.kind == "U" else {}
+        version = meta["format"] if isinstance(meta, dict) else None
+    except (KeyError, ValueError, TypeError):
+        version = None
+    if version is None:
+        raise CheckpointError(f"{path}: not a spraysolver checkpoint")
+    if version != FORMAT:
+        raise CheckpointError(f"{path}: written by another version (format {FORMAT} expected)")
+    if not isinstance(meta.get("case_toml"), str):
+        raise CheckpointError(f"{path}: meta: case_toml must be the case text, got none")
+    progress = meta.get("progress")
+    allowed = Progress.__dataclass_fields__
+    if not isinstance(progress, dict) or set(progress) != set(allowed):
+        got = sorted(progress) if isinstance(progress, dict) else type(progress).__name__
+        raise CheckpointError(
+            f"{path}: meta: progress must hold exactly {', '.join(allowed)} (got {got})"
+        )
+    for name, value in progress.items():
+        want = list if name.endswith("variables") else str if name.endswith("digest") else int
+        if not isinstance(value, want) or (want is int and isinstance(value, bool)):
+            raise CheckpointError(
+                f"{path}: meta: progress.{name} must be {want.__name__}, got {value!r:.40}"
+            )
+    meta["progress"] = Progress(**progress)
+    return meta
+
+
+def _check_signature(
+    path: Path, digest: str, signer: np.ndarray | None, signature: np.ndarray | None, trust: bool
+) -> None:
+    """Refuse a checkpoint not signed with this user's key (``signing``), unless ``trust``
+    and it was signed with another key."""
+    if signer is None or signature is None or {signer.dtype.kind, signature.dtype.kind} != {"U"}:
+        raise CheckpointError(f"{path}: not signed (written by another version)")
+    try:
+        why = signing.check(digest, str(signer), str(signature))
+    except signing.SigningKeyError as err:
+        raise CheckpointError(f"{path}: {err}") from None
+    if why == "edited":
+        raise CheckpointError(
+            f"{path}: edited after it was written (its signature with this user's key "
+            f"{signing.key_path()} does not match); it cannot be resumed"
+        )
+    if why == "elsewhere" and not trust:
+        raise CheckpointError(
+            f"{path}: signed with another key (another user or machine, key {str(signer):.16}, "
+            f"not the key in {signing.key_path()}); resume with --trust-checkpoint if you "
+            "trust where it comes from"
+        )
 
 
 def check_shape(state: dict[str, np.ndarray], name: str, shape: tuple[int, ...]) -> np.ndarray:

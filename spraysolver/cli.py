@@ -62,6 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="continue the run in the output directory from its last checkpoint",
     )
+    run.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="with --resume: accept a checkpoint signed with another user's key or on another "
+        "machine (its values are still checked)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     run.add_argument(
         "--threads",
@@ -318,7 +324,7 @@ def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
     if not (out_dir / CHECKPOINT_FILE).is_file():
         raise BadInput(out_dir, "", f"has no {CHECKPOINT_FILE} to resume from")
     if outdir.completed(out_dir, case):
-        outdir.verify_completed(out_dir, case)
+        outdir.verify_completed(out_dir, case, args.trust_checkpoint)
         print(
             f"spraysolver: nothing to do: the run in {out_dir} already completed "
             f"(t = {case.time.end:.6g} s); use --overwrite to run it again"
@@ -345,6 +351,7 @@ def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) 
             progress=not args.quiet,
             case_dir=args.case_dir,
             resume=resume,
+            trust_checkpoint=args.trust_checkpoint,
         )
     except CheckpointError as err:
         raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None

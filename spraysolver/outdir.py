@@ -157,13 +157,14 @@ def completed(out_dir: Path, case: Case) -> bool:
     return written == case.to_toml() and last == case.time.end
 
 
-def verify_completed(out_dir: Path, case: Case) -> None:
-    """Check a completed run's checkpoint and outputs as a resume would (checksums, owner,
-    records), so that "nothing to do" is never said of damaged or foreign files; refused
-    (``BadInput``) if they fail."""
+def verify_completed(out_dir: Path, case: Case, trust: bool = False) -> None:
+    """Check a completed run's checkpoint and outputs as a resume would (checksums,
+    signature, owner, records), so that "nothing to do" is never said of damaged or foreign
+    files; refused (``BadInput``) if they fail. ``trust`` accepts a checkpoint signed with
+    another key (``checkpoint.load``)."""
     case_toml = case.to_toml()
     try:
-        _, done = checkpoint.load(out_dir, case_toml)
+        _, done = checkpoint.load(out_dir, case_toml, trust)
         checkpoint.verify_outputs(out_dir, case_toml, case.seed, done)
     except checkpoint.CheckpointError as err:
         raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None

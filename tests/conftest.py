@@ -12,3 +12,14 @@ def sod_raw() -> dict:
     import tomllib
 
     return tomllib.loads((CASES / "sod-shock-tube" / "case.toml").read_text())
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _checkpoint_key_dir(tmp_path_factory) -> None:
+    """Sign the suite's checkpoints with a key of its own, not the user's
+    (``spraysolver.signing``; subprocesses inherit the variable)."""
+    import os
+
+    from spraysolver.signing import CONFIG_ENV
+
+    os.environ.setdefault(CONFIG_ENV, str(tmp_path_factory.mktemp("config")))

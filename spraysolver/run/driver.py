@@ -26,7 +26,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from spraysolver import checkpoint
+from spraysolver import checkpoint, restore_checks
 from spraysolver.run.display import ProgressDisplay
 from spraysolver.run.handler import Handler, Interrupted, Run
 from spraysolver.run.handlers import Checkpoints, FailureDump, OnOutput, OutputFiles, RunRecord
@@ -88,11 +88,14 @@ def drive(
     handlers: list[Handler],
     case_dir: Path | None = None,
     resume: bool = False,
+    trust_checkpoint: bool = False,
 ) -> RunResult:
     """Run ``simulation`` to ``time.end`` in ``out_dir``, calling ``handlers`` in list order.
 
     With ``resume`` the run continues from ``out_dir``'s checkpoint
-    (``checkpoint.CheckpointError`` if there is none for this case). A failure ends the run
+    (``checkpoint.CheckpointError`` if there is none for this case, or if it is not signed
+    with this user's key and not ``trust_checkpoint``, or its values make no sense:
+    ``restore_checks``). A failure ends the run
     with status ``failed`` and raises ``RunFailure`` with the reason; SIGINT and SIGTERM end
     the current step, the status is ``interrupted`` and ``Interrupted`` is raised.
     """
@@ -103,8 +106,10 @@ def drive(
     previous_wall = 0.0
     if resume:
         case_toml = case.to_toml()
-        state, run.done = checkpoint.load(out_dir, case_toml)
+        state, run.done = checkpoint.load(out_dir, case_toml, trust_checkpoint)
+        initial_parcels = sim.spray.parcels.n if sim.spray is not None else 0
         previous_wall = sim.restore(state)
+        restore_checks.check_restored(sim, run.done, initial_parcels, previous_wall)
         checkpoint.verify_outputs(out_dir, case_toml, case.seed, run.done)
     run.started = wallclock.perf_counter()
     run.t0 = run.started - previous_wall
@@ -174,6 +179,7 @@ def run_simulation(
     case_dir: Path | None = None,
     on_output: Callable[[Simulation], None] | None = None,
     resume: bool = False,
+    trust_checkpoint: bool = False,
 ) -> RunResult:
     """Run to ``time.end`` with the standard handlers, writing ``fields.nc`` and
     ``run.json`` into ``out_dir`` (and ``parcels.nc`` and checkpoints when the case asks for
@@ -195,4 +201,4 @@ def run_simulation(
     ]
     if on_output is not None:
         handlers.append(OnOutput(on_output))
-    return drive(simulation, out_dir, handlers, case_dir, resume)
+    return drive(simulation, out_dir, handlers, case_dir, resume, trust_checkpoint)
