@@ -33,7 +33,7 @@ import xarray as xr
 
 from spraysolver import __version__
 from spraysolver.campaign import metrics
-from spraysolver.campaign.jobs import CAMPAIGN_NC, Job
+from spraysolver.campaign.jobs import CAMPAIGN_NC, Job, unverified
 from spraysolver.campaign.schema import Campaign, Metric, seed_list
 from spraysolver.case.errors import toml_value
 from spraysolver.case.load import load_case
@@ -62,10 +62,15 @@ def write_campaign_nc(
 ) -> Path:
     """Gather every run's metrics into ``out/campaign.nc`` (replaced atomically).
 
-    The figures of each run (steps, parcels, the rule's ``b`` and parcel target) are read
-    from what the run recorded (``run.json``, the attributes of ``fields.nc``); only the base
-    case is loaded, for the mesh and its resolved text."""
+    Only runs that completed and verify (``jobs.unverified``) are read; every other run not
+    in ``failed`` is added to it with the reason, so ``failed_runs`` names it and its values
+    are NaN. The figures of each run (steps, parcels, the rule's ``b`` and parcel target)
+    are read from what the run recorded (``run.json``, the attributes of ``fields.nc``)."""
     base = load_case(case_dir, [f"{k}={toml_value(v)}" for k, v in campaign.set.items()])
+    failed = dict(failed)
+    for job in jobs:
+        if job.label not in failed and (why := unverified(job)):
+            failed[job.label] = why
     reference, ref_units, ref_used = _reference(campaign, jobs, failed)
     table = _Table(campaign)
     by_level: dict[tuple[str, int], list[Job]] = {}
@@ -148,7 +153,7 @@ class _Table:
         }
         for job in jobs:
             s = self.seeds.index(job.seed)
-            if job.label in failed or not (Path(job.out_dir) / FIELDS_FILE).is_file():
+            if job.label in failed:
                 continue
             record = json.loads((Path(job.out_dir) / RUN_FILE).read_text(encoding="utf-8"))
             self.completed[r, lv, s] = 1
@@ -305,13 +310,7 @@ def _reference(
     campaign: Campaign, jobs: list[Job], failed: dict[str, str]
 ) -> tuple[RefValues, dict[str, str], str]:
     """The ensemble mean of the completed reference runs, per metric, and their units."""
-    ref_jobs = [
-        j
-        for j in jobs
-        if j.group == "reference"
-        and j.label not in failed
-        and (Path(j.out_dir) / FIELDS_FILE).is_file()
-    ]
+    ref_jobs = [j for j in jobs if j.group == "reference" and j.label not in failed]
     if not ref_jobs:
         return {}, {}, "none: every reference run failed"
     values: dict[str, list[np.ndarray]] = {m.name: [] for m in campaign.metric}

@@ -7,10 +7,13 @@ Every run is a pure function of (base case, overrides, seed). Layout of ``DIR``:
     DIR/reference/<name>/nx<NX>/seed<S>/{fields.nc, run.json}
     DIR/campaign.nc
 
-A run counts as done, and is not run again, when its ``run.json`` says ``completed`` and its
+A run counts as done, and is not run again, when its ``run.json`` says ``completed``, its
 ``fields.nc`` opens and holds the very case the campaign asks for (its ``case_toml``
-attribute equals the resolved case), so a killed campaign resumes where it stopped and an
-edited campaign file reruns exactly the runs it changed.
+attribute equals the resolved case), and its files verify as ``run --resume`` verifies
+them (``outdir.verify_completed``: the checkpoint's checksum and signature, the digests of
+every record it counts), so a killed campaign resumes where it stopped, an edited campaign
+file reruns exactly the runs it changed, and a damaged run is run again. Gathering uses
+only runs that pass the same check (``unverified``).
 """
 
 from __future__ import annotations
@@ -19,9 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from spraysolver.campaign.schema import Campaign, ParcelRule, run_overrides, seed_list
-from spraysolver.case.errors import toml_value
+from spraysolver.case.errors import BadInput, toml_value
 from spraysolver.case.load import load_case
-from spraysolver.outdir import completed
+from spraysolver.outdir import completed, verify_completed
 
 CAMPAIGN_NC = "campaign.nc"
 
@@ -76,7 +79,14 @@ def jobs_of(campaign: Campaign, case_dir: Path, out: Path) -> list[Job]:
     return jobs
 
 
-def is_done(job: Job) -> bool:
-    """True when ``job`` completed before and its output holds the case it asks for
-    (``outdir.completed``)."""
-    return completed(Path(job.out_dir), load_case(job.case_dir, list(job.overrides)))
+def unverified(job: Job) -> str:
+    """Why ``job``'s directory does not hold a completed, verified run of the case it asks
+    for (``outdir.completed``, then ``outdir.verify_completed``), or ``""`` when it does."""
+    out, case = Path(job.out_dir), load_case(job.case_dir, list(job.overrides))
+    if not completed(out, case):
+        return "not completed (run.json or fields.nc)"
+    try:
+        verify_completed(out, case)
+    except BadInput as err:
+        return f"fails verification: {str(err).removeprefix(f'{out}: ')}"
+    return ""

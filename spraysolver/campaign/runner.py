@@ -21,7 +21,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 
 from spraysolver.campaign import cost
-from spraysolver.campaign.jobs import Job, JobResult, is_done, jobs_of
+from spraysolver.campaign.jobs import Job, JobResult, jobs_of, unverified
 from spraysolver.campaign.schedule import Planned, Schedule, duration
 from spraysolver.campaign.schema import Campaign
 from spraysolver.case.errors import BadInput
@@ -276,18 +276,25 @@ def _pool(schedule: Schedule) -> Iterator[JobResult]:
 
 
 def _receive(slot: _Slot, attempts: dict[str, int], schedule: Schedule) -> JobResult | None:
-    """The result a worker sent, or, when the worker died, None after putting its job back
-    in the schedule (a failed result once the job used up its attempts)."""
+    """The result a worker sent, or, when the worker died (its end of the pipe closed or its
+    process ended with no result sent), None after putting its job back in the schedule (a
+    failed result once the job used up its attempts). The job stays on the slot until one
+    or the other is settled, so that no run is lost however the two wake-ups interleave."""
     job = slot.job
     try:
         if slot.connection.poll():
+            result = slot.connection.recv()
             slot.job = None
-            return slot.connection.recv()
+            return result
     except (EOFError, OSError):
-        pass
+        pass  # the worker's end closed: it is gone or going
+    else:
+        if slot.process.sentinel not in wait([slot.process.sentinel], 0):
+            return None  # nothing to read yet, and the worker still runs
+    slot.process.join(SHUTDOWN_S)  # it is exiting: its end of the pipe is closed
     if slot.process.is_alive():
-        return None  # woken by the other end of the pipe only
-    slot.process.join()
+        slot.process.kill()
+        slot.process.join()
     slot.job = None
     attempts[job.label] += 1
     if attempts[job.label] < POOL_ATTEMPTS:
@@ -376,12 +383,15 @@ def run_campaign(
         results: list[JobResult] = []
         pending = []
         for job in jobs:
-            if is_done(job):
+            why = unverified(job)
+            if not why:
                 results.append(JobResult(job.label, "skipped"))
                 if report is not None:
                     report(results[-1], len(results), len(jobs), None)
-            else:
-                pending.append(job)
+                continue
+            if why.startswith("fails verification"):
+                print(f"spraysolver: {job.label}: {why}; running it again", file=sys.stderr)
+            pending.append(job)
         check_disk(pending, out, workers)
         dask = scheduler is not None or local_cluster
         schedule = Schedule(
@@ -392,9 +402,21 @@ def run_campaign(
             if report is not None:
                 left = schedule.seconds_left(wallclock.monotonic())
                 report(result, len(results), len(jobs), left)
+        results += _unaccounted(jobs, results)
         failed = {r.label: r.reason for r in results if r.status == "failed"}
         write_campaign_nc(campaign, case_dir, out, jobs, failed, campaign_text)
     return results
+
+
+def _unaccounted(jobs: list[Job], results: list[JobResult]) -> list[JobResult]:
+    """A failed result for every job the executor returned nothing for (it must return one
+    per job; a run left without one would otherwise be gathered from whatever it wrote)."""
+    seen = {r.label for r in results}
+    return [
+        JobResult(job.label, "failed", "no result from the executor (run lost)")
+        for job in jobs
+        if job.label not in seen
+    ]
 
 
 def plan_runs(jobs: list[Job], out: Path) -> list[Planned]:
