@@ -2,18 +2,20 @@
 
 Exit status: 0 success; 2 bad input (one line naming file, key and what is allowed; nothing
 written); 1 a run that failed (the reason is printed and recorded in ``run.json``);
-128 + signal number for a run stopped by SIGINT (130) or SIGTERM (143) after writing a
-checkpoint (``run --resume`` continues it).
+128 + signal number for a run stopped by SIGINT (130) or SIGTERM (143; SIGHUP is treated
+like SIGTERM) after writing a checkpoint (``run --resume`` continues it), or while starting
+(``spraysolver.startup``: nothing to resume).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
 
-from spraysolver import __version__
+from spraysolver import __version__, startup
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -250,7 +252,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
             "the same command again to continue",
             file=sys.stderr,
         )
-        return 128 + stop.signal
+        return startup.exit_status(stop.signal)
     finally:
         progress.close()
     from spraysolver.campaign.gather import undefined_metrics
@@ -280,6 +282,7 @@ def _run(args: argparse.Namespace) -> int:
     from spraysolver.dirlock import DirectoryLock
     from spraysolver.threads import set_threads
 
+    startup.stage("case")
     case = load_case(args.case_dir, args.overrides)
     try:
         set_threads(args.threads)
@@ -305,6 +308,9 @@ def _fresh_run(args: argparse.Namespace, case, out_dir: Path, existing: list[str
     backup = outdir.set_aside(out_dir, existing)
     try:
         code = _execute(args, simulation, out_dir, resume=False)
+    except startup.StartupSignal:
+        outdir.restore_unless_continuable(out_dir, backup)
+        raise
     except BaseException:
         outdir.restore_if_nothing_written(out_dir, backup)
         raise
@@ -363,7 +369,7 @@ def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) 
             f"spraysolver: interrupted: {stop}; checkpoint written, continue with --resume",
             file=sys.stderr,
         )
-        return 128 + stop.signal
+        return startup.exit_status(stop.signal)
     if not args.quiet:
         print(
             f"completed t = {result.time:.6g} s in {result.steps} steps, "
@@ -389,11 +395,19 @@ def _bench(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``spraysolver`` console script."""
-    try:
-        return _main(argv)
-    except KeyboardInterrupt:  # SIGINT before a run's own handler is in place
-        print("spraysolver: interrupted while starting; nothing to resume", file=sys.stderr)
-        return 128 + signal.SIGINT
+    with startup.handlers():  # a second signal while this reports the first is recorded only
+        try:
+            return _main(argv)
+        except startup.StartupSignal as stop:
+            name = signal.Signals(stop.signal).name
+            print(f"spraysolver: interrupted by {name} while starting; nothing to resume",
+                  file=sys.stderr)  # fmt: skip
+            code = startup.exit_status(stop.signal)
+            if startup.compiling():  # an abandoned first step: do not wait for its compilation
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+            return code
 
 
 def _main(argv: list[str] | None) -> int:
@@ -402,8 +416,11 @@ def _main(argv: list[str] | None) -> int:
         from spraysolver.case.errors import BadInput
 
         if args.verb != "validate":  # checking a case needs no kernel
+            startup.stage("imports")
             import spraysolver.case.build  # noqa: F401 - imports numba and llvmlite
     except (ImportError, OSError, MemoryError) as err:
+        if startup.received() is not None:  # the signal broke the import, not the memory
+            raise startup.StartupSignal(startup.received()) from None
         reason = f"{type(err).__name__}: {err}".split(". ")[0]
         print(
             f"spraysolver: error: cannot load the numerical kernels (numba/llvmlite: "

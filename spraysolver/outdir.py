@@ -5,7 +5,8 @@ A directory is *claimed* (``claim``) when its path is usable (``check_out_path``
 short enough), it can be created and written (``check_writable``) and the outputs fit
 (``check_disk``); the caller then locks it (``dirlock.DirectoryLock``). ``--overwrite``
 moves the previous run into ``.replaced-run`` (``set_aside``) and puts it back if the new
-run leaves nothing to continue from (``restore_if_nothing_written``, and
+run leaves nothing to continue from (``restore_if_nothing_written``; after a signal while
+starting ``restore_unless_continuable``; and
 ``recover_replaced_run`` after a kill). A run is *completed* (``completed``) when
 ``run.json`` says so and ``fields.nc`` holds exactly the case asked for up to its end time
 (``verify_completed`` then checks its files as a resume would). Every refusal is a
@@ -224,6 +225,14 @@ def restore_if_nothing_written(out_dir: Path, backup: Path | None) -> None:
     """Put the previous run back when the new one failed before its first complete
     output (its partial files are removed)."""
     if backup is None or not backup.exists() or output_records(out_dir / FIELDS_FILE) > 0:
+        return
+    _put_back(out_dir, backup)
+
+
+def restore_unless_continuable(out_dir: Path, backup: Path | None) -> None:
+    """Put the previous run back when the new one was stopped before its first checkpoint
+    (a signal while starting): it leaves nothing to continue, whatever it wrote."""
+    if backup is None or not backup.exists() or (out_dir / CHECKPOINT_FILE).is_file():
         return
     _put_back(out_dir, backup)
 

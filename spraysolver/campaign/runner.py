@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterator
 from multiprocessing.connection import wait
 from pathlib import Path
 
+from spraysolver import startup
 from spraysolver.campaign import cost
 from spraysolver.campaign.jobs import Job, JobResult, jobs_of, unverified
 from spraysolver.campaign.schedule import Planned, Schedule, duration
@@ -58,7 +59,7 @@ def run_job(job: Job, threads: int | None = None) -> JobResult:
                     (out / name).unlink()
             case = load_case(job.case_dir, list(job.overrides))
             run_simulation(Simulation(case), out, case_dir=Path(job.case_dir))
-    except Interrupted as stop:
+    except (Interrupted, startup.StartupSignal) as stop:  # the latter before its first step
         return JobResult(
             job.label, "interrupted", str(stop), wallclock.perf_counter() - t0, stop.signal
         )
@@ -84,12 +85,12 @@ class CampaignInterrupted(BaseException):
 
 
 class _RaiseOnSignal:
-    """Within the block, the first SIGINT or SIGTERM raises ``CampaignInterrupted`` in the
+    """Within the block, the first SIGINT, SIGTERM or SIGHUP raises ``CampaignInterrupted`` in the
     main thread (later ones are only recorded, so that the clean-up is not cut short); the
     previous handlers are restored on exit. A run in this process installs its own handlers
     (``run.driver``) while it steps and returns ``interrupted``."""
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = startup.SIGNALS
 
     def __init__(self) -> None:
         self.signal: int | None = None

@@ -13,8 +13,11 @@ order of the handler list:
 ``close``    always, after ``stop`` of an interrupted or failed run, before that of a
              completed one.
 
-SIGINT and SIGTERM during the loop only set a flag (``_StopOnSignal``); the step loop
-raises ``Interrupted`` at the end of the current step.
+SIGINT, SIGTERM and SIGHUP during the loop only set a flag (``_StopOnSignal``); the step
+loop raises ``Interrupted`` at the end of the current step. The first step (numba's
+compilation or cache load) runs in a worker thread watched by the main thread
+(``_first_step``): a signal before it has finished raises ``startup.StartupSignal`` at once
+(no checkpoint: there is nothing new to keep).
 """
 
 from __future__ import annotations
@@ -24,9 +27,10 @@ import threading
 import time as wallclock
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
-from spraysolver import checkpoint, restore_checks
+from spraysolver import checkpoint, restore_checks, startup
 from spraysolver.run.display import ProgressDisplay
 from spraysolver.run.handler import Handler, Interrupted, Run
 from spraysolver.run.handlers import Checkpoints, FailureDump, OnOutput, OutputFiles, RunRecord
@@ -34,11 +38,11 @@ from spraysolver.simulation import TIME_TOLERANCE, RunFailure, Simulation
 
 
 class _StopOnSignal:
-    """Within the block, SIGINT and SIGTERM only record the signal (the step loop stops
-    at the end of the current step); the previous handlers are restored on exit. Outside
-    the main thread (no signal handlers there) it records nothing."""
+    """Within the block, SIGINT, SIGTERM and SIGHUP only record the signal (the step loop
+    stops at the end of the current step); the previous handlers are restored on exit.
+    Outside the main thread (no signal handlers there) it records nothing."""
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = startup.SIGNALS
 
     def __init__(self) -> None:
         self.signal: int | None = None
@@ -135,14 +139,18 @@ def drive(
                 target = min(run.done.next_output * interval, end)
                 if end - target < TIME_TOLERANCE * interval:
                     target = end
-                sim.advance_to(target, on_step=after_step)
+                if run.startup_s is None:
+                    _first_step(partial(sim.advance_to, target, on_step=after_step), signals, run)
+                else:
+                    sim.advance_to(target, on_step=after_step)
                 for handler in handlers:
                     handler.output(run)
     except Interrupted as stop:
         _stop(run, handlers, "interrupted", str(stop), stop)
         raise
-    except KeyboardInterrupt as stop:  # SIGINT before the step loop's handler (start-up)
-        reason = "SIGINT while starting, before the first checkpoint"
+    except (KeyboardInterrupt, startup.StartupSignal) as stop:  # before the first step ended
+        name = signal.Signals(getattr(stop, "signal", signal.SIGINT)).name
+        reason = f"{name} while starting, before the first checkpoint"
         _stop(run, handlers, "interrupted", reason, stop)
         raise
     except (RunFailure, OSError, MemoryError) as failure:
@@ -162,6 +170,40 @@ def drive(
     _stop(run, handlers, "completed", "", None)
     signals.pass_on()  # a signal after the last step stops a campaign between its runs
     return RunResult(sim.steps, sim.time, run.wall, run.done.field_records)
+
+
+def _first_step(advance: Callable[[], None], signals: _StopOnSignal, run: Run) -> None:
+    """Call ``advance`` (the steps to the first output) in a worker thread while this, the
+    main thread, watches for a signal: one before the first step has finished raises
+    ``startup.StartupSignal`` here at once, leaving the worker to finish its step and stop
+    (its ``on_step`` raises ``Interrupted``, which nobody reads); later ones stop the run at
+    the end of the step as usual. Outside the main thread ``advance`` is called directly."""
+    if threading.current_thread() is not threading.main_thread():
+        advance()
+        return
+    outcome: list[BaseException | None] = []
+
+    def target() -> None:
+        try:
+            advance()
+        except BaseException as err:  # noqa: BLE001 - handed to the main thread below
+            outcome.append(err)
+        else:
+            outcome.append(None)
+
+    worker = threading.Thread(target=target, name=startup.FIRST_STEP_THREAD, daemon=True)
+    startup.stage("compile")
+    worker.start()
+    while worker.is_alive():
+        worker.join(WATCH_S)
+        if signals.signal is not None and run.startup_s is None and worker.is_alive():
+            raise startup.StartupSignal(signals.signal)
+    if outcome[0] is not None:
+        raise outcome[0]
+
+
+WATCH_S = 0.05
+"""How often the main thread looks for a signal while the first step runs (s)."""
 
 
 def _stop(

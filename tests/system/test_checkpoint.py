@@ -118,14 +118,15 @@ def test_sigkill_leaves_readable_outputs_and_a_usable_checkpoint(tmp_path, refer
     assert_same_run(tmp_path, reference)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_sigint_and_sigterm_checkpoint_and_resume(tmp_path, reference, sig):
     process = start(tmp_path)
     wait_for_outputs(tmp_path, process, 3)
     process.send_signal(sig)
     _, err = process.communicate(timeout=120)
-    assert process.returncode == 128 + sig
+    assert process.returncode == (130 if sig == signal.SIGINT else 143)  # SIGHUP as SIGTERM
     assert "interrupted" in err and "--resume" in err and len(err.splitlines()) == 1
+    assert f"stopped by {signal.Signals(sig).name}" in err
     record = json.loads((tmp_path / "run.json").read_text())
     assert record["status"] == "interrupted"
     assert record["time_s"] < 1e-3  # it did stop before the end

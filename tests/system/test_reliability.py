@@ -472,27 +472,53 @@ def test_a_memory_limit_too_small_for_the_kernels_is_one_line(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_sigint_during_start_up_is_one_line(tmp_path):
-    for delay in (0.3, 0.8, 1.5):  # imports, case loading, compilation or cache loading
-        out = tmp_path / f"d{delay}"
-        proc = start("run", str(CASE), "--out", str(out), "--quiet", *sets(TINY))
-        time.sleep(delay)
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=300)
-        assert "Traceback" not in err and len(err.splitlines()) <= 1, (delay, err)
-        done = status(out).get("status", "interrupted")
-        assert done != "running", delay
-        # a signal after the run completed, while the interpreter exits, ends it as killed
-        # by SIGINT (-2) without a word: the run is whole, nothing to report. Landing in the
-        # middle of an import (numba's, at 0.3 s), the process has also been seen to print
-        # its one line and then end as killed by SIGINT (-2, once in a cold-cache suite): a
-        # shell reports 130 for both, and the one line and run.json are what count
-        interrupted = proc.returncode in (130, -signal.SIGINT) and "interrupted" in err
-        assert proc.returncode == 0 or interrupted or (done == "completed" and not err), (
-            delay,
-            err,
-            proc.returncode,
-        )
+def _at_stage(tmp_path: Path, stage: str, *extra: str) -> tuple[subprocess.Popen, Path]:
+    """A run started with an empty numba cache (so its first step compiles), once it has
+    reached ``stage`` (``spraysolver.startup.stage``: ``imports``, ``case``, ``compile``)."""
+    out, stages = tmp_path / "out", tmp_path / "stages"
+    env = {**os.environ, "SPRAYSOLVER_STAGE_FILE": str(stages),
+           "NUMBA_CACHE_DIR": str(tmp_path / "empty-cache")}  # fmt: skip
+    proc = start("run", str(CASE), "--out", str(out), "--quiet", *sets(TINY), *extra, env=env)
+    reached = lambda: stages.is_file() and stage in stages.read_text().split()  # noqa: E731
+    wait_for(reached, proc)
+    return proc, out
+
+
+ANSWER_S = 5.0
+"""How soon a signal at start-up must end the process. Within the 0.05 s the main thread
+waits between looks (0.1 s measured on an idle machine, under 1 s with the other cores
+busy); 5 s leaves room for a loaded CI machine, while a signal that waits for numba's
+compilation to end takes tens of seconds with an empty cache."""
+
+
+@pytest.mark.parametrize(
+    ("stage", "sig"),
+    [(stage, sig) for stage in ("imports", "case", "compile")
+     for sig in (signal.SIGINT, signal.SIGTERM)] + [("compile", signal.SIGHUP)],
+)  # fmt: skip
+def test_a_signal_at_each_stage_of_start_up_is_one_line_and_prompt(tmp_path, stage, sig):
+    proc, out = _at_stage(tmp_path, stage)
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=300)
+    answered = time.monotonic() - sent
+    assert proc.returncode == (130 if sig == signal.SIGINT else 143), (err, proc.returncode)
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert f"interrupted by {signal.Signals(sig).name} while starting" in err, err
+    assert answered < ANSWER_S, answered
+    assert status(out).get("status", "interrupted") == "interrupted"  # never left "running"
+    assert not (out / "checkpoint.npz").exists()  # nothing to resume
+
+
+def test_a_signal_while_compiling_puts_an_overwritten_run_back(tmp_path):
+    run_tiny(tmp_path / "out")
+    before = (tmp_path / "out" / "fields.nc").read_bytes()
+    proc, out = _at_stage(tmp_path, "compile", "--overwrite", "--set", "seed=2")
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 143 and len(err.splitlines()) == 1, err
+    assert (out / "fields.nc").read_bytes() == before
+    assert status(out)["status"] == "completed"
 
 
 def test_resume_into_a_read_only_directory_is_refused(tmp_path):
