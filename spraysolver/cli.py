@@ -213,22 +213,21 @@ def _campaign_run(args: argparse.Namespace) -> int:
     )
     from spraysolver.campaign.schema import load_campaign
     from spraysolver.case.errors import BadInput
-    from spraysolver.threads import thread_limit
+    from spraysolver.threads import thread_limit, thread_limit_source
 
     campaign, case_dir = load_campaign(args.campaign_file)
     path = args.campaign_file
     path = path / "campaign.toml" if path.is_dir() else path
     out = args.out if args.out is not None else path.parent / "output"
     outdir.check_out_path(out, "--out")
-    if out.exists() and not out.is_dir():
-        raise BadInput(out, "", "exists and is not a directory")
+    outdir.check_writable(out)  # a file, a link to nothing or no way to create it: one line
     threads = args.threads if args.threads is not None else campaign.threads
     if threads != "auto" and threads > thread_limit():
         where = ("--threads", "") if args.threads is not None else (path, "threads")
         raise BadInput(
             *where,
             f"must be at most {thread_limit()}, the threads numba may "
-            f"start here (NUMBA_NUM_THREADS) (got {threads})",
+            f"start here ({thread_limit_source()}) (got {threads})",
         )
     threads = None if threads == "auto" else threads
     workers = args.workers or default_workers(threads)
@@ -410,14 +409,37 @@ def main(argv: list[str] | None = None) -> int:
             return code
 
 
+def _check_numba_threads() -> None:
+    """Refuse a ``NUMBA_NUM_THREADS`` of 0 or less, on which importing numba fails (one
+    that is not an integer numba ignores, with a warning)."""
+    from spraysolver.case.errors import BadInput
+
+    text = os.environ.get("NUMBA_NUM_THREADS", "")
+    try:
+        value = int(text)
+    except ValueError:
+        return
+    if value < 1:
+        raise BadInput(
+            "NUMBA_NUM_THREADS",
+            "",
+            f"must be an integer >= 1, the most threads the kernels may use (got {text!r}); "
+            "unset it to use the cores of this process's CPU affinity mask",
+        )
+
+
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
         from spraysolver.case.errors import BadInput
 
         if args.verb != "validate":  # checking a case needs no kernel
+            _check_numba_threads()
             startup.stage("imports")
             import spraysolver.case.build  # noqa: F401 - imports numba and llvmlite
+    except BadInput as err:
+        print(f"spraysolver: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except (ImportError, OSError, MemoryError) as err:
         if startup.received() is not None:  # the signal broke the import, not the memory
             raise startup.StartupSignal(startup.received()) from None

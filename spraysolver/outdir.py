@@ -66,6 +66,16 @@ def check_writable(out_dir: Path) -> None:
     and write and remove a probe file (a directory this created is removed on refusal)."""
     if out_dir.exists() and not out_dir.is_dir():
         raise BadInput(out_dir, "", "exists and is not a directory")
+    if os.path.lexists(out_dir) and not out_dir.exists():  # a link to nothing, or a loop
+        try:
+            os.stat(out_dir)
+            reason = "it leads to no directory"
+        except OSError as err:
+            reason = err.strerror or str(err)
+        raise BadInput(
+            out_dir, "", f"is a symbolic link that leads to no directory ({reason}); remove it "
+            "or give another --out"
+        )  # fmt: skip
     created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

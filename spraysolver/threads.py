@@ -42,6 +42,14 @@ def thread_limit() -> int:
     return int(numba.config.NUMBA_NUM_THREADS)
 
 
+def thread_limit_source() -> str:
+    """What sets ``thread_limit()``, for messages: ``NUMBA_NUM_THREADS`` when the user set
+    it, else numba's default for it, the cores of this process's CPU affinity mask."""
+    if os.environ.get("NUMBA_NUM_THREADS"):
+        return "NUMBA_NUM_THREADS"
+    return "the cores in this process's CPU affinity mask"
+
+
 def usable_cores() -> int:
     """Cores this process may use: its CPU affinity mask, capped by ``thread_limit()``."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
@@ -54,7 +62,9 @@ def set_threads(n: int | None = None) -> int:
     n = usable_cores() if n is None else int(n)
     limit = thread_limit()
     if not 1 <= n <= limit:
-        raise ValueError(f"threads must be between 1 and {limit} (NUMBA_NUM_THREADS), not {n}")
+        raise ValueError(
+            f"threads must be between 1 and {limit} ({thread_limit_source()}), not {n}"
+        )
     _chosen[0] = n
     return n
 

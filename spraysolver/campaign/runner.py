@@ -25,6 +25,7 @@ from spraysolver.campaign import cost
 from spraysolver.campaign.jobs import Job, JobResult, jobs_of, unverified
 from spraysolver.campaign.schedule import Planned, Schedule, duration
 from spraysolver.campaign.schema import Campaign
+from spraysolver.campaign.workers import bound_workers
 from spraysolver.case.errors import BadInput
 from spraysolver.case.load import load_case
 from spraysolver.case.rules import output_bytes
@@ -368,7 +369,9 @@ def run_campaign(
     allotment of ``campaign.schedule``; ``None``: the campaign file's ``threads``).
     ``report(result, done, total, seconds_left)`` is called once per run (skipped ones
     included; ``seconds_left`` is the estimated wall time to the end, ``None`` before the
-    runs are estimated). ``out`` is locked for the campaign's lifetime
+    runs are estimated). ``workers`` is lowered to what the cores and the memory allow
+    (``campaign.workers.bound_workers``, with a note on stderr; not for an external
+    ``scheduler``). ``out`` is locked for the campaign's lifetime
     (``spraysolver.dirlock``): a second campaign or run there is refused. SIGINT or SIGTERM
     in the main thread raises ``CampaignInterrupted`` once the running runs have
     checkpointed and stopped; completed runs stay valid, and calling this again continues.
@@ -393,6 +396,10 @@ def run_campaign(
             if why.startswith("fails verification"):
                 print(f"spraysolver: {job.label}: {why}; running it again", file=sys.stderr)
             pending.append(job)
+        if scheduler is None:  # an external cluster's workers are on its own machines
+            workers, note = bound_workers(workers, pending)
+            if note:
+                print(f"spraysolver: note: {note}", file=sys.stderr)
         check_disk(pending, out, workers)
         dask = scheduler is not None or local_cluster
         schedule = Schedule(

@@ -23,7 +23,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, field_validator
 
 from spraysolver.case.errors import ConfigError, toml_value
-from spraysolver.case.load import load_case, read_toml, validate_model
+from spraysolver.case.load import load_case, not_a_file, read_toml, validate_model
 from spraysolver.case.rules import check_rule_keys
 from spraysolver.case.schema import (
     INT64_MAX,
@@ -233,7 +233,7 @@ def load_campaign(path: str | os.PathLike) -> tuple[Campaign, Path]:
     if path.is_dir():
         path = path / CAMPAIGN_FILE
     if not path.is_file():
-        raise ConfigError(path, "", "missing; give a campaign file (TOML)")
+        raise ConfigError(path, "", f"{not_a_file(path)}; give a campaign file (TOML)")
     raw = read_toml(path)
     _check_set_tables(raw, path)
     campaign = validate_model(raw, path, Campaign)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import copy
 import os
 import re
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -119,6 +120,22 @@ def _check_nesting(table: object, source: str | os.PathLike) -> None:
         stack.extend((child, depth + 1) for child in children if isinstance(child, dict | list))
 
 
+def not_a_file(path: Path) -> str:
+    """What ``path``, which is not a regular file, is instead: missing, a symbolic link to
+    nothing (or a loop), a named pipe, a device, a socket (never read: a pipe or a device
+    would block or never end)."""
+    if not os.path.lexists(path):
+        return "missing"
+    try:
+        mode = path.stat().st_mode
+    except OSError as err:
+        return f"a symbolic link that leads to no file ({err.strerror or err})"
+    kinds = ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+             (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))  # fmt: skip
+    kind = next((name for test, name in kinds if test(mode)), "not a regular file")
+    return f"is {kind}, not a regular file"
+
+
 def load_case(case_dir: str | os.PathLike, overrides: list[str] | None = None) -> Case:
     """Read, override and validate ``CASE_DIR/case.toml``; raise ``ConfigError`` if refused."""
     case_dir = Path(case_dir)
@@ -128,7 +145,7 @@ def load_case(case_dir: str | os.PathLike, overrides: list[str] | None = None) -
     if path.is_dir():
         raise ConfigError(path, "", f"is a directory, not a file; CASE_DIR must hold a {CASE_FILE}")
     if not path.is_file():
-        raise ConfigError(path, "", f"missing; CASE_DIR must hold a {CASE_FILE}")
+        raise ConfigError(path, "", f"{not_a_file(path)}; CASE_DIR must hold a {CASE_FILE}")
     raw = read_toml(path)
     parsed = []
     try:
