@@ -2,19 +2,21 @@
 
 Exit status: 0 success; 2 bad input (one line naming file, key and what is allowed; nothing
 written); 1 a run that failed (the reason is printed and recorded in ``run.json``);
-128 + signal number for a run stopped by SIGINT (130) or SIGTERM (143) after writing a
-checkpoint (``run --resume`` continues it).
+128 + signal number for a run stopped by SIGINT (130) or SIGTERM (143; SIGHUP is treated
+like SIGTERM) after writing a checkpoint (``run --resume`` continues it), or while starting
+(``spraysolver.startup``: nothing to resume).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 from pathlib import Path
 
-from spraysolver import __version__
+from spraysolver import __version__, startup
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -62,6 +64,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume",
         action="store_true",
         help="continue the run in the output directory from its last checkpoint",
+    )
+    run.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="with --resume: accept a checkpoint signed with another user's key or on another "
+        "machine (its values are still checked)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     run.add_argument(
@@ -224,23 +232,22 @@ def _campaign_run(args: argparse.Namespace) -> int:
     )
     from spraysolver.campaign.schema import load_campaign
     from spraysolver.case.errors import BadInput
-    from spraysolver.threads import thread_limit
+    from spraysolver.threads import thread_limit, thread_limit_source
 
     campaign, case_dir = load_campaign(args.campaign_file)
     path = args.campaign_file
     path = path / "campaign.toml" if path.is_dir() else path
     out = args.out if args.out is not None else path.parent / "output"
     outdir.check_out_path(out, "--out")
-    if out.exists() and not out.is_dir():
-        raise BadInput(out, "", "exists and is not a directory")
     threads = args.threads if args.threads is not None else campaign.threads
     if threads != "auto" and threads > thread_limit():
         where = ("--threads", "") if args.threads is not None else (path, "threads")
         raise BadInput(
             *where,
             f"must be at most {thread_limit()}, the threads numba may "
-            f"start here (NUMBA_NUM_THREADS) (got {threads})",
+            f"start here ({thread_limit_source()}) (got {threads})",
         )
+    outdir.check_writable(out)  # a file, a link to nothing or no way to create it: one line
     threads = None if threads == "auto" else threads
     workers = args.workers or default_workers(threads)
     t0 = time.perf_counter()
@@ -264,7 +271,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
             "the same command again to continue",
             file=sys.stderr,
         )
-        return 128 + stop.signal
+        return startup.exit_status(stop.signal)
     finally:
         progress.close()
     from spraysolver.campaign.gather import undefined_metrics
@@ -294,6 +301,7 @@ def _run(args: argparse.Namespace) -> int:
     from spraysolver.dirlock import DirectoryLock
     from spraysolver.threads import set_threads
 
+    startup.stage("case")
     case = load_case(args.case_dir, args.overrides)
     try:
         set_threads(args.threads)
@@ -319,6 +327,9 @@ def _fresh_run(args: argparse.Namespace, case, out_dir: Path, existing: list[str
     backup = outdir.set_aside(out_dir, existing)
     try:
         code = _execute(args, simulation, out_dir, resume=False)
+    except startup.StartupSignal:
+        outdir.restore_unless_continuable(out_dir, backup)
+        raise
     except BaseException:
         outdir.restore_if_nothing_written(out_dir, backup)
         raise
@@ -338,7 +349,7 @@ def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
     if not (out_dir / CHECKPOINT_FILE).is_file():
         raise BadInput(out_dir, "", f"has no {CHECKPOINT_FILE} to resume from")
     if outdir.completed(out_dir, case):
-        outdir.verify_completed(out_dir, case)
+        outdir.verify_completed(out_dir, case, args.trust_checkpoint)
         print(
             f"spraysolver: nothing to do: the run in {out_dir} already completed "
             f"(t = {case.time.end:.6g} s); use --overwrite to run it again"
@@ -365,6 +376,7 @@ def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) 
             progress=not args.quiet,
             case_dir=args.case_dir,
             resume=resume,
+            trust_checkpoint=args.trust_checkpoint,
         )
     except CheckpointError as err:
         raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
@@ -376,7 +388,7 @@ def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) 
             f"spraysolver: interrupted: {stop}; checkpoint written, continue with --resume",
             file=sys.stderr,
         )
-        return 128 + stop.signal
+        return startup.exit_status(stop.signal)
     if not args.quiet:
         print(
             f"completed t = {result.time:.6g} s in {result.steps} steps, "
@@ -402,11 +414,38 @@ def _bench(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``spraysolver`` console script."""
+    with startup.handlers():  # a second signal while this reports the first is recorded only
+        try:
+            return _main(argv)
+        except startup.StartupSignal as stop:
+            name = signal.Signals(stop.signal).name
+            print(f"spraysolver: interrupted by {name} while starting; nothing to resume",
+                  file=sys.stderr)  # fmt: skip
+            code = startup.exit_status(stop.signal)
+            if startup.compiling():  # an abandoned first step: do not wait for its compilation
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+            return code
+
+
+def _check_numba_threads() -> None:
+    """Refuse a ``NUMBA_NUM_THREADS`` of 0 or less, on which importing numba fails (one
+    that is not an integer numba ignores, with a warning)."""
+    from spraysolver.case.errors import BadInput
+
+    text = os.environ.get("NUMBA_NUM_THREADS", "")
     try:
-        return _main(argv)
-    except KeyboardInterrupt:  # SIGINT before a run's own handler is in place
-        print("spraysolver: interrupted while starting; nothing to resume", file=sys.stderr)
-        return 128 + signal.SIGINT
+        value = int(text)
+    except ValueError:
+        return
+    if value < 1:
+        raise BadInput(
+            "NUMBA_NUM_THREADS",
+            "",
+            f"must be an integer >= 1, the most threads the kernels may use (got {text!r}); "
+            "unset it to use the cores of this process's CPU affinity mask",
+        )
 
 
 def _main(argv: list[str] | None) -> int:
@@ -415,8 +454,15 @@ def _main(argv: list[str] | None) -> int:
         from spraysolver.case.errors import BadInput
 
         if args.verb != "validate":  # checking a case needs no kernel
+            _check_numba_threads()
+            startup.stage("imports")
             import spraysolver.case.build  # noqa: F401 - imports numba and llvmlite
+    except BadInput as err:
+        print(f"spraysolver: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except (ImportError, OSError, MemoryError) as err:
+        if startup.received() is not None:  # the signal broke the import, not the memory
+            raise startup.StartupSignal(startup.received()) from None
         reason = f"{type(err).__name__}: {err}".split(". ")[0]
         print(
             f"spraysolver: error: cannot load the numerical kernels (numba/llvmlite: "

@@ -5,7 +5,8 @@ A directory is *claimed* (``claim``) when its path is usable (``check_out_path``
 short enough), it can be created and written (``check_writable``) and the outputs fit
 (``check_disk``); the caller then locks it (``dirlock.DirectoryLock``). ``--overwrite``
 moves the previous run into ``.replaced-run`` (``set_aside``) and puts it back if the new
-run leaves nothing to continue from (``restore_if_nothing_written``, and
+run leaves nothing to continue from (``restore_if_nothing_written``; after a signal while
+starting ``restore_unless_continuable``; and
 ``recover_replaced_run`` after a kill). A run is *completed* (``completed``) when
 ``run.json`` says so and ``fields.nc`` holds exactly the case asked for up to its end time
 (``verify_completed`` then checks its files as a resume would). Every refusal is a
@@ -65,6 +66,16 @@ def check_writable(out_dir: Path) -> None:
     and write and remove a probe file (a directory this created is removed on refusal)."""
     if out_dir.exists() and not out_dir.is_dir():
         raise BadInput(out_dir, "", "exists and is not a directory")
+    if os.path.lexists(out_dir) and not out_dir.exists():  # a link to nothing, or a loop
+        try:
+            os.stat(out_dir)
+            reason = "it leads to no directory"
+        except OSError as err:
+            reason = err.strerror or str(err)
+        raise BadInput(
+            out_dir, "", f"is a symbolic link that leads to no directory ({reason}); remove it "
+            "or give another --out"
+        )  # fmt: skip
     created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -157,13 +168,14 @@ def completed(out_dir: Path, case: Case) -> bool:
     return written == case.to_toml() and last == case.time.end
 
 
-def verify_completed(out_dir: Path, case: Case) -> None:
-    """Check a completed run's checkpoint and outputs as a resume would (checksums, owner,
-    records), so that "nothing to do" is never said of damaged or foreign files; refused
-    (``BadInput``) if they fail."""
+def verify_completed(out_dir: Path, case: Case, trust: bool = False) -> None:
+    """Check a completed run's checkpoint and outputs as a resume would (checksums,
+    signature, owner, records), so that "nothing to do" is never said of damaged or foreign
+    files; refused (``BadInput``) if they fail. ``trust`` accepts a checkpoint signed with
+    another key (``checkpoint.load``)."""
     case_toml = case.to_toml()
     try:
-        _, done = checkpoint.load(out_dir, case_toml)
+        _, done = checkpoint.load(out_dir, case_toml, trust)
         checkpoint.verify_outputs(out_dir, case_toml, case.seed, done)
     except checkpoint.CheckpointError as err:
         raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
@@ -223,6 +235,14 @@ def restore_if_nothing_written(out_dir: Path, backup: Path | None) -> None:
     """Put the previous run back when the new one failed before its first complete
     output (its partial files are removed)."""
     if backup is None or not backup.exists() or output_records(out_dir / FIELDS_FILE) > 0:
+        return
+    _put_back(out_dir, backup)
+
+
+def restore_unless_continuable(out_dir: Path, backup: Path | None) -> None:
+    """Put the previous run back when the new one was stopped before its first checkpoint
+    (a signal while starting): it leaves nothing to continue, whatever it wrote."""
+    if backup is None or not backup.exists() or (out_dir / CHECKPOINT_FILE).is_file():
         return
     _put_back(out_dir, backup)
 

@@ -21,10 +21,12 @@ from dataclasses import replace
 from multiprocessing.connection import wait
 from pathlib import Path
 
+from spraysolver import startup
 from spraysolver.campaign import cost
-from spraysolver.campaign.jobs import Job, JobResult, is_done, jobs_of
+from spraysolver.campaign.jobs import Job, JobResult, jobs_of, unverified
 from spraysolver.campaign.schedule import Planned, Schedule, duration
 from spraysolver.campaign.schema import Campaign
+from spraysolver.campaign.workers import bound_workers
 from spraysolver.case.errors import BadInput, toml_value
 from spraysolver.case.load import load_case
 from spraysolver.case.rules import output_bytes
@@ -59,7 +61,7 @@ def run_job(job: Job, threads: int | None = None) -> JobResult:
                     (out / name).unlink()
             case = load_case(job.case_dir, list(job.overrides))
             run_simulation(Simulation(case), out, case_dir=Path(job.case_dir))
-    except Interrupted as stop:
+    except (Interrupted, startup.StartupSignal) as stop:  # the latter before its first step
         return JobResult(
             job.label, "interrupted", str(stop), wallclock.perf_counter() - t0, stop.signal
         )
@@ -85,12 +87,12 @@ class CampaignInterrupted(BaseException):
 
 
 class _RaiseOnSignal:
-    """Within the block, the first SIGINT or SIGTERM raises ``CampaignInterrupted`` in the
+    """Within the block, the first SIGINT, SIGTERM or SIGHUP raises ``CampaignInterrupted`` in the
     main thread (later ones are only recorded, so that the clean-up is not cut short); the
     previous handlers are restored on exit. A run in this process installs its own handlers
     (``run.driver``) while it steps and returns ``interrupted``."""
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = startup.SIGNALS
 
     def __init__(self) -> None:
         self.signal: int | None = None
@@ -277,18 +279,25 @@ def _pool(schedule: Schedule) -> Iterator[JobResult]:
 
 
 def _receive(slot: _Slot, attempts: dict[str, int], schedule: Schedule) -> JobResult | None:
-    """The result a worker sent, or, when the worker died, None after putting its job back
-    in the schedule (a failed result once the job used up its attempts)."""
+    """The result a worker sent, or, when the worker died (its end of the pipe closed or its
+    process ended with no result sent), None after putting its job back in the schedule (a
+    failed result once the job used up its attempts). The job stays on the slot until one
+    or the other is settled, so that no run is lost however the two wake-ups interleave."""
     job = slot.job
     try:
         if slot.connection.poll():
+            result = slot.connection.recv()
             slot.job = None
-            return slot.connection.recv()
+            return result
     except (EOFError, OSError):
-        pass
+        pass  # the worker's end closed: it is gone or going
+    else:
+        if slot.process.sentinel not in wait([slot.process.sentinel], 0):
+            return None  # nothing to read yet, and the worker still runs
+    slot.process.join(SHUTDOWN_S)  # it is exiting: its end of the pipe is closed
     if slot.process.is_alive():
-        return None  # woken by the other end of the pipe only
-    slot.process.join()
+        slot.process.kill()
+        slot.process.join()
     slot.job = None
     attempts[job.label] += 1
     if attempts[job.label] < POOL_ATTEMPTS:
@@ -362,7 +371,9 @@ def run_campaign(
     allotment of ``campaign.schedule``; ``None``: the campaign file's ``threads``).
     ``report(result, done, total, seconds_left)`` is called once per run (skipped ones
     included; ``seconds_left`` is the estimated wall time to the end, ``None`` before the
-    runs are estimated). ``out`` is locked for the campaign's lifetime
+    runs are estimated). ``workers`` is lowered to what the cores and the memory allow
+    (``campaign.workers.bound_workers``, with a note on stderr; not for an external
+    ``scheduler``). ``out`` is locked for the campaign's lifetime
     (``spraysolver.dirlock``): a second campaign or run there is refused. SIGINT or SIGTERM
     in the main thread raises ``CampaignInterrupted`` once the running runs have
     checkpointed and stopped; completed runs stay valid, and calling this again continues.
@@ -382,14 +393,22 @@ def run_campaign(
         adaptive = AdaptiveRules(campaign, base, note or (lambda line: None))
         total = run_count(campaign)
         results: dict[str, JobResult] = {}
+
+        def record(result: JobResult) -> None:
+            results[result.label] = result
+            if report is not None:
+                left = None if result.status == "skipped" else result.seconds_left
+                report(result, len(results), total, left)
+
         while True:  # one pass, and one more per decided level of an adaptive rule
             jobs = jobs_of(campaign, case_dir, out, adaptive.decided)
             new = [job for job in jobs if job.label not in results]
+            done = []
             for result in _run_pending(new, out, workers, scheduler, local_cluster, fixed):
-                results[result.label] = result
-                if report is not None:
-                    left = None if result.status == "skipped" else result.seconds_left
-                    report(result, len(results), total, left)
+                done.append(result)
+                record(result)
+            for result in _unaccounted(new, done):
+                record(result)
             if not adaptive.advance(jobs, results):
                 break
         failed = {r.label: r.reason for r in results.values() if r.status == "failed"}
@@ -411,12 +430,19 @@ def _run_pending(
 
     pending = []
     for job in jobs:
-        if is_done(job):
+        why = unverified(job)
+        if not why:
             yield JobResult(job.label, "skipped")
-        else:
-            pending.append(job)
+            continue
+        if why.startswith("fails verification"):
+            print(f"spraysolver: {job.label}: {why}; running it again", file=sys.stderr)
+        pending.append(job)
     if not pending:
         return
+    if scheduler is None:  # an external cluster's workers are on its own machines
+        workers, note = bound_workers(workers, pending)
+        if note:
+            print(f"spraysolver: note: {note}", file=sys.stderr)
     check_disk(pending, out, workers)
     dask = scheduler is not None or local_cluster
     schedule = Schedule(
@@ -424,6 +450,17 @@ def _run_pending(
     )
     for result in execute(schedule, scheduler, local_cluster):
         yield replace(result, seconds_left=schedule.seconds_left(wallclock.monotonic()))
+
+
+def _unaccounted(jobs: list[Job], results: list[JobResult]) -> list[JobResult]:
+    """A failed result for every job the executor returned nothing for (it must return one
+    per job; a run left without one would otherwise be gathered from whatever it wrote)."""
+    seen = {r.label for r in results}
+    return [
+        JobResult(job.label, "failed", "no result from the executor (run lost)")
+        for job in jobs
+        if job.label not in seen
+    ]
 
 
 def plan_runs(jobs: list[Job], out: Path) -> list[Planned]:

@@ -13,8 +13,11 @@ order of the handler list:
 ``close``    always, after ``stop`` of an interrupted or failed run, before that of a
              completed one.
 
-SIGINT and SIGTERM during the loop only set a flag (``_StopOnSignal``); the step loop
-raises ``Interrupted`` at the end of the current step.
+SIGINT, SIGTERM and SIGHUP during the loop only set a flag (``_StopOnSignal``); the step
+loop raises ``Interrupted`` at the end of the current step. The first step (numba's
+compilation or cache load) runs in a worker thread watched by the main thread
+(``_first_step``): a signal before it has finished raises ``startup.StartupSignal`` at once
+(no checkpoint: there is nothing new to keep).
 """
 
 from __future__ import annotations
@@ -24,9 +27,10 @@ import threading
 import time as wallclock
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
-from spraysolver import checkpoint
+from spraysolver import checkpoint, restore_checks, startup
 from spraysolver.run.display import ProgressDisplay
 from spraysolver.run.handler import Handler, Interrupted, Run
 from spraysolver.run.handlers import Checkpoints, FailureDump, OnOutput, OutputFiles, RunRecord
@@ -34,11 +38,11 @@ from spraysolver.simulation import TIME_TOLERANCE, RunFailure, Simulation
 
 
 class _StopOnSignal:
-    """Within the block, SIGINT and SIGTERM only record the signal (the step loop stops
-    at the end of the current step); the previous handlers are restored on exit. Outside
-    the main thread (no signal handlers there) it records nothing."""
+    """Within the block, SIGINT, SIGTERM and SIGHUP only record the signal (the step loop
+    stops at the end of the current step); the previous handlers are restored on exit.
+    Outside the main thread (no signal handlers there) it records nothing."""
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = startup.SIGNALS
 
     def __init__(self) -> None:
         self.signal: int | None = None
@@ -88,11 +92,14 @@ def drive(
     handlers: list[Handler],
     case_dir: Path | None = None,
     resume: bool = False,
+    trust_checkpoint: bool = False,
 ) -> RunResult:
     """Run ``simulation`` to ``time.end`` in ``out_dir``, calling ``handlers`` in list order.
 
     With ``resume`` the run continues from ``out_dir``'s checkpoint
-    (``checkpoint.CheckpointError`` if there is none for this case). A failure ends the run
+    (``checkpoint.CheckpointError`` if there is none for this case, or if it is not signed
+    with this user's key and not ``trust_checkpoint``, or its values make no sense:
+    ``restore_checks``). A failure ends the run
     with status ``failed`` and raises ``RunFailure`` with the reason; SIGINT and SIGTERM end
     the current step, the status is ``interrupted`` and ``Interrupted`` is raised.
     """
@@ -103,8 +110,10 @@ def drive(
     previous_wall = 0.0
     if resume:
         case_toml = case.to_toml()
-        state, run.done = checkpoint.load(out_dir, case_toml)
+        state, run.done = checkpoint.load(out_dir, case_toml, trust_checkpoint)
+        initial_parcels = sim.spray.parcels.n if sim.spray is not None else 0
         previous_wall = sim.restore(state)
+        restore_checks.check_restored(sim, run.done, initial_parcels, previous_wall)
         checkpoint.verify_outputs(out_dir, case_toml, case.seed, run.done)
     run.started = wallclock.perf_counter()
     run.t0 = run.started - previous_wall
@@ -130,14 +139,18 @@ def drive(
                 target = min(run.done.next_output * interval, end)
                 if end - target < TIME_TOLERANCE * interval:
                     target = end
-                sim.advance_to(target, on_step=after_step)
+                if run.startup_s is None:
+                    _first_step(partial(sim.advance_to, target, on_step=after_step), signals, run)
+                else:
+                    sim.advance_to(target, on_step=after_step)
                 for handler in handlers:
                     handler.output(run)
     except Interrupted as stop:
         _stop(run, handlers, "interrupted", str(stop), stop)
         raise
-    except KeyboardInterrupt as stop:  # SIGINT before the step loop's handler (start-up)
-        reason = "SIGINT while starting, before the first checkpoint"
+    except (KeyboardInterrupt, startup.StartupSignal) as stop:  # before the first step ended
+        name = signal.Signals(getattr(stop, "signal", signal.SIGINT)).name
+        reason = f"{name} while starting, before the first checkpoint"
         _stop(run, handlers, "interrupted", reason, stop)
         raise
     except (RunFailure, OSError, MemoryError) as failure:
@@ -159,6 +172,40 @@ def drive(
     return RunResult(sim.steps, sim.time, run.wall, run.done.field_records)
 
 
+def _first_step(advance: Callable[[], None], signals: _StopOnSignal, run: Run) -> None:
+    """Call ``advance`` (the steps to the first output) in a worker thread while this, the
+    main thread, watches for a signal: one before the first step has finished raises
+    ``startup.StartupSignal`` here at once, leaving the worker to finish its step and stop
+    (its ``on_step`` raises ``Interrupted``, which nobody reads); later ones stop the run at
+    the end of the step as usual. Outside the main thread ``advance`` is called directly."""
+    if threading.current_thread() is not threading.main_thread():
+        advance()
+        return
+    outcome: list[BaseException | None] = []
+
+    def target() -> None:
+        try:
+            advance()
+        except BaseException as err:  # noqa: BLE001 - handed to the main thread below
+            outcome.append(err)
+        else:
+            outcome.append(None)
+
+    worker = threading.Thread(target=target, name=startup.FIRST_STEP_THREAD, daemon=True)
+    startup.stage("compile")
+    worker.start()
+    while worker.is_alive():
+        worker.join(WATCH_S)
+        if signals.signal is not None and run.startup_s is None and worker.is_alive():
+            raise startup.StartupSignal(signals.signal)
+    if outcome[0] is not None:
+        raise outcome[0]
+
+
+WATCH_S = 0.05
+"""How often the main thread looks for a signal while the first step runs (s)."""
+
+
 def _stop(
     run: Run, handlers: list[Handler], status: str, reason: str, error: BaseException | None
 ) -> None:
@@ -174,6 +221,7 @@ def run_simulation(
     case_dir: Path | None = None,
     on_output: Callable[[Simulation], None] | None = None,
     resume: bool = False,
+    trust_checkpoint: bool = False,
 ) -> RunResult:
     """Run to ``time.end`` with the standard handlers, writing ``fields.nc`` and
     ``run.json`` into ``out_dir`` (and ``parcels.nc`` and checkpoints when the case asks for
@@ -195,4 +243,4 @@ def run_simulation(
     ]
     if on_output is not None:
         handlers.append(OnOutput(on_output))
-    return drive(simulation, out_dir, handlers, case_dir, resume)
+    return drive(simulation, out_dir, handlers, case_dir, resume, trust_checkpoint)
