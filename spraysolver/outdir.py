@@ -170,15 +170,39 @@ def completed(out_dir: Path, case: Case) -> bool:
 
 def verify_completed(out_dir: Path, case: Case, trust: bool = False) -> None:
     """Check a completed run's checkpoint and outputs as a resume would (checksums,
-    signature, owner, records), so that "nothing to do" is never said of damaged or foreign
-    files; refused (``BadInput``) if they fail. ``trust`` accepts a checkpoint signed with
-    another key (``checkpoint.load``)."""
+    signature, owner, records), and every output against the digests ``run.json`` recorded
+    at the end (the only check of a run without checkpoints), so that "nothing to do" is
+    never said of damaged or foreign files; refused (``BadInput``) if they fail. ``trust``
+    accepts a checkpoint signed with another key (``checkpoint.load``)."""
     case_toml = case.to_toml()
     try:
-        _, done = checkpoint.load(out_dir, case_toml, trust)
-        checkpoint.verify_outputs(out_dir, case_toml, case.seed, done)
+        checks = []
+        if (out_dir / CHECKPOINT_FILE).exists():
+            checks.append(checkpoint.load(out_dir, case_toml, trust)[1])
+        try:  # every output, also of a run without checkpoints (checkpoint_every = 0)
+            checks.append(recorded_outputs(out_dir))
+        except checkpoint.CheckpointError:
+            if not checks:
+                raise
+        for done in checks:
+            checkpoint.verify_outputs(out_dir, case_toml, case.seed, done)
     except checkpoint.CheckpointError as err:
         raise BadInput(out_dir, "", str(err).removeprefix(f"{out_dir}/")) from None
+
+
+def recorded_outputs(out_dir: Path) -> checkpoint.Progress:
+    """The outputs a completed run's ``run.json`` says it wrote, with their digests
+    (``run.handlers.RunRecord``); ``CheckpointError`` if it records none (a release before
+    the record, or an edited file)."""
+    path = out_dir / RUN_FILE
+    try:
+        recorded = json.loads(path.read_text(encoding="utf-8"))["outputs"]
+        return checkpoint.Progress(**recorded)
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise checkpoint.CheckpointError(
+            f"{path}: records no digests of the outputs ({type(err).__name__}: {err}), and the"
+            " run wrote no checkpoint: it cannot be verified"
+        ) from None
 
 
 # -- replacing a run and putting it back

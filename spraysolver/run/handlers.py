@@ -8,6 +8,7 @@ and ``run.json`` last, once everything it describes is on disk.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from datetime import UTC, datetime
 
@@ -145,7 +146,9 @@ class FailureDump(Handler):
 class RunRecord(Handler):
     """``run.json``, the one place it is written: ``running`` when the run opens and after
     every output, then the status the run stopped with (``completed``, ``interrupted`` or
-    ``failed``, with the reason)."""
+    ``failed``, with the reason). A completed run records how far its outputs got and their
+    chained digests (``outputs``, a ``checkpoint.Progress``), so that it can be verified
+    without a checkpoint (``outdir.verify_completed``)."""
 
     def open(self, run: Run) -> None:
         sim, case = run.simulation, run.simulation.case
@@ -173,6 +176,7 @@ class RunRecord(Handler):
                 status="completed",
                 finished=datetime.now(UTC).isoformat(timespec="seconds"),
                 cell_updates_per_s=g.nx * g.ny * steps / run.wall if run.wall > 0 else None,
+                outputs=dataclasses.asdict(run.done),
             )
         else:
             self._write(run, status=run.status, reason=run.reason)

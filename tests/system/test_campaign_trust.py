@@ -60,6 +60,32 @@ def test_a_corrupted_completed_run_is_named_and_run_again(finished):
         np.testing.assert_array_equal(after[name], values, err_msg=name)
 
 
+def test_a_campaign_without_checkpoints_is_reused_and_its_damage_found(tmp_path):
+    # the shipped campaigns write no checkpoints (output.checkpoint_every = 0): their runs
+    # are verified against the digests run.json records at the end; a check that needed a
+    # checkpoint refused every one of them and gathered nothing
+    path, out = tmp_path / "campaign.toml", tmp_path / "out"
+    path.write_text(
+        CAMPAIGN.replace(
+            '"output.interval" = 5e-5', '"output.interval" = 5e-5, "output.checkpoint_every" = 0'
+        )
+    )
+    assert _run(path, out).returncode == 0
+    assert not list(out.rglob("checkpoint.npz"))
+    again = _run(path, out)
+    assert again.returncode == 0 and f"(0 run, {RUNS} done before, 0 failed)" in again.stdout
+    with xr.open_dataset(out / "campaign.nc") as ds:
+        assert ds.attrs["n_failed_runs"] == 0 and np.isfinite(ds["Yv_L1"]).all()
+    damaged = out / "runs/ppc/nx16/seed2"
+    with netCDF4.Dataset(damaged / "fields.nc", "a") as ds:  # one bit of the first record
+        value = np.array(ds["T"][0, 1], dtype=np.float64)
+        ds["T"][0, 1] = (value.view(np.int64) ^ 1).view(np.float64)
+    third = _run(path, out)
+    assert third.returncode == 0, third.stderr
+    assert "runs/ppc/nx16/seed2" in third.stderr and "fails verification" in third.stderr
+    assert f"(1 run, {RUNS - 1} done before, 0 failed)" in third.stdout, third.stdout
+
+
 def test_gathering_uses_no_run_that_did_not_complete_or_verify(finished):
     path, out = finished
     campaign, case_dir = load_campaign(path)
