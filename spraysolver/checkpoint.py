@@ -300,7 +300,7 @@ def verify_outputs(out_dir: Path, case_toml: str, seed: int, progress: Progress)
                 got = ""
                 for one in record_digests(ds, 0, records, names):
                     got = chain(got, one)
-        except (OSError, RuntimeError, KeyError, IndexError, ValueError) as err:
+        except (OSError, RuntimeError, KeyError, IndexError, ValueError, AttributeError) as err:
             if isinstance(err, CheckpointError):
                 raise
             raise CheckpointError(f"{path}: cannot be continued ({err})") from None

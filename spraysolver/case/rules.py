@@ -160,8 +160,15 @@ OUTPUT_FIELDS, OUTPUT_SERIES = 8, 12
 
 
 def outputs_of(case: Case) -> int:
-    """Outputs a run writes: ``t = 0``, every ``output.interval``, and ``time.end``."""
-    return math.floor(case.time.end / case.output_interval * (1 + 1e-9)) + 2
+    """Outputs a run writes: ``t = 0``, every ``output.interval``, and ``time.end`` (of a
+    validated case: ``_check_outputs`` refuses a ratio that overflows)."""
+    return math.floor(_intervals(case)) + 2
+
+
+def _intervals(case: Case) -> float:
+    """``time.end / output.interval``, rounded up by 1e-9 so that an end on an output time
+    counts it; ``inf`` when it overflows (an interval of 1e-320 s, an end of 1e308 s)."""
+    return case.time.end / case.output_interval * (1 + 1e-9)
 
 
 def output_bytes(case: Case) -> int:
@@ -177,8 +184,10 @@ def output_bytes(case: Case) -> int:
 
 def _check_outputs(case: Case) -> None:
     """Refuse more than ``MAX_OUTPUTS`` outputs (the disk they need is checked against the
-    output directory before a run starts, ``spraysolver.outdir.check_disk``)."""
-    n = outputs_of(case)
+    output directory before a run starts, ``spraysolver.outdir.check_disk``); a ratio
+    ``time.end / output.interval`` that overflows is refused the same way, as infinitely
+    many outputs."""
+    n = outputs_of(case) if math.isfinite(_intervals(case)) else math.inf
     if n > MAX_OUTPUTS:
         raise ConfigError(
             "",

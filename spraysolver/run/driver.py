@@ -146,12 +146,13 @@ def drive(
                 for handler in handlers:
                     handler.output(run)
     except Interrupted as stop:
-        _stop(run, handlers, "interrupted", str(stop), stop)
+        if problem := _stop(run, handlers, "interrupted", str(stop), stop):
+            raise RunFailure(f"{stop}, but {problem}") from stop
         raise
     except (KeyboardInterrupt, startup.StartupSignal) as stop:  # before the first step ended
         name = signal.Signals(getattr(stop, "signal", signal.SIGINT)).name
         reason = f"{name} while starting, before the first checkpoint"
-        _stop(run, handlers, "interrupted", reason, stop)
+        _stop(run, handlers, "interrupted", reason, stop)  # nothing to keep: a problem is moot
         raise
     except (RunFailure, OSError, MemoryError) as failure:
         reason = (
@@ -161,13 +162,15 @@ def drive(
             if isinstance(failure, MemoryError)
             else f"output error: {failure}"
         )
-        _stop(run, handlers, "failed", reason, failure)
+        if problem := _stop(run, handlers, "failed", reason, failure):
+            run.reason += f"; {problem}"
         raise RunFailure(run.reason) from failure
     finally:
         for handler in handlers:
             handler.close(run)
     run.wall = run.elapsed()
-    _stop(run, handlers, "completed", "", None)
+    if problem := _stop(run, handlers, "completed", "", None):
+        raise RunFailure(f"the run reached t = {sim.time:.6g} s, but {problem}")
     signals.pass_on()  # a signal after the last step stops a campaign between its runs
     return RunResult(sim.steps, sim.time, run.wall, run.done.field_records)
 
@@ -208,10 +211,20 @@ WATCH_S = 0.05
 
 def _stop(
     run: Run, handlers: list[Handler], status: str, reason: str, error: BaseException | None
-) -> None:
+) -> str:
+    """Tell every handler how the run ended; returns what they could not write (a checkpoint
+    or ``run.json`` in a directory gone or made read-only), ``""`` if nothing, so that the
+    real cause of a failure is reported, not hidden by the failure of its record."""
     run.status, run.reason, run.error = status, reason, error
+    problems = []
     for handler in handlers:
-        handler.stop(run)
+        try:
+            handler.stop(run)
+        except OSError as err:
+            problems.append(str(err))
+    if problems and not run.out_dir.is_dir():
+        problems.append(f"the output directory {run.out_dir} is gone (renamed or deleted)")
+    return "; ".join(problems)
 
 
 def run_simulation(
