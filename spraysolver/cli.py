@@ -13,6 +13,7 @@ import argparse
 import os
 import signal
 import sys
+from contextlib import suppress
 from pathlib import Path
 
 from spraysolver import __version__, startup
@@ -259,7 +260,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
     for problem in undefined_metrics(out / CAMPAIGN_NC):
         print(f"spraysolver: warning: {out / CAMPAIGN_NC}: metric {problem}", file=sys.stderr)
     counts = {k: sum(r.status == k for r in results) for k in ("completed", "skipped", "failed")}
-    print(
+    _summary(
         f"campaign: {len(results)} runs ({counts['completed']} run, {counts['skipped']} done "
         f"before, {counts['failed']} failed) in {time.perf_counter() - t0:.1f} s; "
         f"{out / CAMPAIGN_NC}"
@@ -330,7 +331,7 @@ def _resume(args: argparse.Namespace, case, out_dir: Path) -> int:
         raise BadInput(out_dir, "", f"has no {CHECKPOINT_FILE} to resume from")
     if outdir.completed(out_dir, case):
         outdir.verify_completed(out_dir, case, args.trust_checkpoint)
-        print(
+        _summary(
             f"spraysolver: nothing to do: the run in {out_dir} already completed "
             f"(t = {case.time.end:.6g} s); use --overwrite to run it again"
         )
@@ -370,11 +371,31 @@ def _execute(args: argparse.Namespace, simulation, out_dir: Path, resume: bool) 
         )
         return startup.exit_status(stop.signal)
     if not args.quiet:
-        print(
+        _summary(
             f"completed t = {result.time:.6g} s in {result.steps} steps, "
             f"{result.wall_time:.2f} s wall; output in {out_dir}"
         )
     return EXIT_OK
+
+
+def _summary(line: str) -> None:
+    """Print the last line of a command that did its work. Standard output that cannot take
+    it (a full device, a pipe whose reader has gone: ``> /dev/full``, ``| true``) changes
+    nothing of that work, so the exit status stays 0: the reason goes to stderr in one
+    line, and stdout is pointed at ``/dev/null`` so that the flush at exit fails no more."""
+    try:
+        print(line, flush=True)
+    except OSError as err:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+        with suppress(OSError):  # stderr may be the same closed pipe
+            print(
+                f"spraysolver: note: standard output cannot be written "
+                f"({err.strerror or err}); the command's work is done: "
+                f"{line.removeprefix('spraysolver: ')}",
+                file=sys.stderr,
+            )
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -382,7 +403,7 @@ def _validate(args: argparse.Namespace) -> int:
 
     case = load_case(args.case_dir, args.overrides)
     cells = case.mesh.nx * (case.mesh.ny or 1)
-    print(f"{args.case_dir / 'case.toml'}: valid ({case.mesh.dim}D, {cells} cells)")
+    _summary(f"{args.case_dir / 'case.toml'}: valid ({case.mesh.dim}D, {cells} cells)")
     return EXIT_OK
 
 
