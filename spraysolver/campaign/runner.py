@@ -10,6 +10,7 @@ threads ``campaign.schedule`` gives it.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import signal
@@ -317,24 +318,41 @@ def _result(future, job: Job) -> JobResult:
         return JobResult(job.label, "failed", f"worker lost: {type(err).__name__}: {err}")
 
 
+QUIET_WORKERS = {"DASK_LOGGING__DISTRIBUTED": "error"}
+"""The environment of a LocalCluster's worker processes: their warnings are dask's account
+of its own scheduling (a cancelled task, a worker shut down), not news to the user, who
+gets one line per run from the campaign; errors still show."""
+
+
 def _dask(schedule: Schedule, scheduler: str | None) -> Iterator[JobResult]:
+    """Run the schedule on ``scheduler``, or on a LocalCluster of ``schedule.workers``
+    single-threaded worker processes started here (``QUIET_WORKERS``). When the campaign
+    is stopped (``CampaignInterrupted``, any exception) the runs left are cancelled and the
+    cluster closed with dask's logging silenced, so that the user sees the campaign's one
+    line, not dask's account of the shutdown."""
+    import dask
     from distributed import Client, LocalCluster, as_completed
 
-    if scheduler is not None:
-        client = Client(scheduler)
-        cluster = None
-    else:
-        cluster = LocalCluster(
-            n_workers=schedule.workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        )
-        client = Client(cluster)
-    jobs = schedule.order()
-    threads = schedule.threads or 1
+    client = cluster = None
     futures = {}
+    log = logging.getLogger("distributed")
+    level = log.level
     try:
+        if scheduler is not None:
+            client = Client(scheduler)
+        else:
+            spawn_env = dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {}
+            spawn_env = {**spawn_env, **QUIET_WORKERS}
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}):
+                cluster = LocalCluster(
+                    n_workers=schedule.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
+            client = Client(cluster)
+        jobs = schedule.order()
+        threads = schedule.threads or 1
         for n, job in enumerate(jobs):
             future = client.submit(
                 run_job, job, threads, key=job.label, pure=False, priority=len(jobs) - n
@@ -344,12 +362,17 @@ def _dask(schedule: Schedule, scheduler: str | None) -> Iterator[JobResult]:
             result = _result(future, futures[future])
             schedule.finish(result)
             yield result
+    except BaseException:
+        log.setLevel(logging.CRITICAL)
+        raise
     finally:
         if futures:  # an interrupted campaign: nothing more runs on the cluster
             client.cancel(list(futures))
-        client.close()
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
+        log.setLevel(level)
 
 
 def run_campaign(
