@@ -121,8 +121,11 @@ def fit(
     ok = np.isfinite(sigma) & (sigma > 0) & np.isfinite(ppc) & (ppc > 0)
     if not ok.any():
         raise ValueError("no measured spread (needs 2 or more seeds)")
-    y = np.log(sigma[ok] ** 2)
-    x, z = np.log(dx[ok]), np.log(ppc[ok])
+    # the same level of two rules with the same parcels is the same runs (the same seeds):
+    # one measurement, not two, or the fit would count a residual degree of freedom it has not
+    points = np.unique(np.column_stack([dx[ok], ppc[ok], sigma[ok]]), axis=0)
+    y = np.log(points[:, 2] ** 2)
+    x, z = np.log(points[:, 0]), np.log(points[:, 1])
     alpha_fitted = np.unique(np.round(x, 12)).size >= 2
     separable = alpha_fitted and _separable(x, z)
     gamma_fitted = gamma is None and separable

@@ -97,3 +97,14 @@ def test_prediction_bands_of_the_next_level_cover(noise):
             low, high = model.band(DX[3], n)
             inside.append(low <= measured <= high)
     assert 0.90 <= np.mean(inside) <= 0.98
+
+
+def test_the_same_runs_under_two_rules_count_once():
+    # an adaptive rule's first level is often a pilot rule's first level (same parcels, same
+    # seeds, so the same spread): counted twice it would give the fit a residual degree of
+    # freedom it has not, and a band of zero width
+    dx, ppc = pilot([0.0, 1.0], levels=NX[:2])
+    sigma = law(1e-3, 0.3, 1.0, dx, ppc) * np.array([1.0, 1.1, 1.0, 0.95])
+    model = spread.fit(dx, ppc, sigma)
+    assert model.points == 3 and model.dof == 0
+    assert np.isnan(model.band(DX[2], 64.0)).all()

@@ -1,0 +1,72 @@
+"""Do the spread model's prediction bands cover the next level? Checked on finished campaigns.
+
+For every campaign directory given, every L2 metric and every level ``k`` after the first
+two, the spread model of ``campaign plan`` (``spraysolver.campaign.spread``) is fitted to
+the measured per-cell spreads of all rules on the levels before ``k``, and each rule's
+measured spread at level ``k`` (at the parcels it used there) is compared with the 95 %
+prediction band. Prints one line per prediction and the fraction covered.
+
+    python benchmarks/spread_bands.py DIR [DIR ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from spraysolver.analysis.convergence import metric_names
+from spraysolver.campaign import spread
+
+
+def predictions(directory: Path) -> list[tuple[str, str, int, float, float, float]]:
+    """``(metric, rule, nx, measured, low, high)`` of every next-level prediction."""
+    found = []
+    with xr.open_dataset(directory / "campaign.nc") as ds:
+        ds.load()
+    rules = [str(r) for r in ds["rule"].values]
+    nx, dx = ds["nx"].values, ds["dx"].values
+    for metric in metric_names(ds):
+        if ds[metric].attrs.get("norm") != "L2":
+            continue
+        sigma = ds[f"{metric}_cell_std"].values  # (rule, nx)
+        ppc = ds["n_parcels_target"].values / ds["n_cells"].values
+        for k in range(2, len(nx)):
+            before = np.zeros_like(sigma, bool)
+            before[:, :k] = True
+            try:
+                model = spread.fit(
+                    np.broadcast_to(dx, sigma.shape)[before], ppc[before], sigma[before]
+                )
+            except ValueError:
+                continue
+            for r, rule in enumerate(rules):
+                if np.isfinite(sigma[r, k]) and sigma[r, k] > 0:
+                    low, high = model.band(float(dx[k]), float(ppc[r, k]))
+                    if np.isfinite(low):
+                        found.append((metric, rule, int(nx[k]), float(sigma[r, k]), low, high))
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("dirs", type=Path, nargs="+", metavar="DIR")
+    args = parser.parse_args(argv)
+    inside = []
+    for directory in args.dirs:
+        for metric, rule, nx, measured, low, high in predictions(directory):
+            hit = low <= measured <= high
+            inside.append(hit)
+            print(
+                f"{directory.name:<28}{metric:<8}{rule:<12}{nx:>5}  {measured:.4g} in "
+                f"[{low:.4g}, {high:.4g}]: {'yes' if hit else 'NO'}"
+            )
+    print(f"covered {sum(inside)} of {len(inside)} ({np.mean(inside):.2f})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
