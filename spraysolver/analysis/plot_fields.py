@@ -283,18 +283,30 @@ def plot_diagnostics(ds: xr.Dataset, title: str) -> Figure:
     ax_parcels.step(t, ds["n_parcels"].values, where="post", marker=".")
     ax_parcels.set_ylabel(label(ds["n_parcels"]))
     if spray:
-        ax_spray = axes[3]
-        ax_spray.plot(t, ds["penetration"].values * 1e3, marker=".", color="C0")
-        ax_spray.set_ylabel("liquid penetration [mm]", color="C0")
-        if "sauter_mean_diameter" in spray:
-            twin = ax_spray.twinx()
-            twin.plot(t, ds["sauter_mean_diameter"].values * 1e6, marker=".", color="C1")
-            twin.set_ylabel("Sauter mean diameter [um]", color="C1")
+        plot_spray(axes[3], t, ds)
     axes[-1].set_xlabel(label(ds["time"]))
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle("\n".join(textwrap.wrap(title, 60)))
     return fig
+
+
+def plot_spray(ax, t: np.ndarray, ds: xr.Dataset) -> None:
+    """Liquid penetration (nozzle injectors only) and Sauter mean diameter versus time, on
+    one panel: the penetration on the left axis, the diameter on a twin right axis when both
+    are in the file (a volume injector has a diameter but no nozzle to measure from)."""
+    curves = [
+        (name, scale, text)
+        for name, scale, text in (
+            ("penetration", 1e3, "liquid penetration [mm]"),
+            ("sauter_mean_diameter", 1e6, "Sauter mean diameter [um]"),
+        )
+        if name in ds
+    ]
+    for k, (name, scale, text) in enumerate(curves):
+        axis = ax if k == 0 else ax.twinx()
+        axis.plot(t, ds[name].values * scale, marker=".", color=f"C{k}")
+        axis.set_ylabel(text, color=f"C{k}")
 
 
 def plot(
@@ -350,3 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(png)
     return 0
 
+
+
+if __name__ == "__main__":  # python -m spraysolver.analysis.plot_fields FIELDS_NC
+    raise SystemExit(main())
