@@ -1,7 +1,8 @@
 """Generate ``docs/campaign-reference.md`` from the campaign schema.
 
-    python -m spraysolver.campaign.docs            # (re)write docs/campaign-reference.md
-    python -m spraysolver.campaign.docs --check    # exit 1 if the file differs from the schema
+    python -m spraysolver.campaign.docs                                    # print it
+    python -m spraysolver.campaign.docs --path docs/campaign-reference.md  # (re)write a file
+    python -m spraysolver.campaign.docs --check                            # exit 1 if stale
 
 The key tables come from the pydantic models of ``spraysolver.campaign.schema`` through the
 same helpers as the case reference (``spraysolver.case.docs``), so the words match the error
@@ -9,10 +10,6 @@ messages; a test compares the committed file with ``generate()``.
 """
 
 from __future__ import annotations
-
-import argparse
-import sys
-from pathlib import Path
 
 from spraysolver.campaign.schema import (
     RULES,
@@ -23,15 +20,15 @@ from spraysolver.campaign.schema import (
     ParcelRule,
     Reference,
 )
-from spraysolver.case.docs import key_table, model_doc
+from spraysolver.case.docs import key_table, model_doc, reference_main
 
-DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "campaign-reference.md"
+DOC_NAME = "campaign-reference.md"
 
 INTRO = """\
 # Campaign file reference
 
-<!-- Generated from spraysolver/campaign/schema.py by `python -m spraysolver.campaign.docs`;
-do not edit. -->
+<!-- Generated from spraysolver/campaign/schema.py by `python -m spraysolver.campaign.docs
+--path FILE`; do not edit. -->
 
 A campaign refines one case under several parcel-scaling rules, with an ensemble of seeds
 per rule and level, and measures the error against a finer, better-sampled reference
@@ -238,19 +235,8 @@ def generate() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Write (or check) the campaign reference; 1 if ``--check`` finds it stale."""
-    parser = argparse.ArgumentParser(prog="python -m spraysolver.campaign.docs")
-    parser.add_argument("--check", action="store_true", help="compare, do not write")
-    args = parser.parse_args(argv)
-    text = generate()
-    if args.check:
-        current = DOC_PATH.read_text(encoding="utf-8") if DOC_PATH.is_file() else None
-        if current != text:
-            print(f"{DOC_PATH} is stale; run python -m spraysolver.campaign.docs", file=sys.stderr)
-            return 1
-        return 0
-    DOC_PATH.write_text(text, encoding="utf-8")
-    return 0
+    """Print, write or check the campaign reference (``case.docs.reference_main``)."""
+    return reference_main("python -m spraysolver.campaign.docs", DOC_NAME, generate(), argv)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,11 @@
 """Generate ``docs/case-reference.md`` from the case schema in ``spraysolver.case.schema``.
 
-    python -m spraysolver.case.docs            # (re)write docs/case-reference.md
-    python -m spraysolver.case.docs --check    # exit 1 if the file differs from the schema
-    python -m spraysolver.case.docs --stdout   # print the text instead
+    python -m spraysolver.case.docs                                # print the reference
+    python -m spraysolver.case.docs --path docs/case-reference.md  # (re)write a file
+    python -m spraysolver.case.docs --check                        # exit 1 if stale
+
+``--check`` compares with ``--path`` or, by default, the reference that ships with the
+package (``spraysolver.docs``, the source tree's ``docs/`` in an editable install).
 
 Every table, key, accepted value, default and description comes from the pydantic models
 (``allowed`` gives the same "what is allowed" words the error messages use), so the
@@ -24,12 +27,21 @@ from spraysolver.case.errors import allowed, models_of, tag_of, toml_value
 from spraysolver.case.rules import RULES
 from spraysolver.case.schema import CASE_FILE, Case, Side
 
-DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "case-reference.md"
+
+def shipped_doc(name: str) -> Path:
+    """The path of the document ``name`` that ships with the package (``spraysolver.docs``)."""
+    import spraysolver.docs
+
+    return Path(spraysolver.docs.__file__).resolve().parent / name
+
+
+DOC_NAME = "case-reference.md"
 
 INTRO = f"""\
 # Case file reference
 
-<!-- Generated from the case schema by `python -m spraysolver.case.docs`; do not edit. -->
+<!-- Generated from the case schema by `python -m spraysolver.case.docs --path FILE`; do not
+edit. -->
 
 A case is a directory holding `{CASE_FILE}`, a [TOML](https://toml.io) file. Run it with
 `spraysolver run CASE_DIR` or check it with `spraysolver validate CASE_DIR`. Units are SI
@@ -121,26 +133,38 @@ def generate() -> str:
     return "\n\n".join(parts) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Write (or check, or print) the case reference; 1 if ``--check`` finds it stale."""
-    parser = argparse.ArgumentParser(prog="python -m spraysolver.case.docs", description=__doc__)
-    parser.add_argument("--check", action="store_true", help="compare, do not write")
-    parser.add_argument("--stdout", action="store_true", help="print instead of writing")
-    parser.add_argument("--path", type=Path, default=DOC_PATH, help=f"default {DOC_PATH}")
+def reference_main(prog: str, doc_name: str, text: str, argv: list[str] | None) -> int:
+    """The command line of a generated reference: print ``text``, write it to ``--path``, or
+    with ``--check`` exit 1 if the file (default: the shipped ``doc_name``) differs."""
+    parser = argparse.ArgumentParser(prog=prog, description=f"Print or write {doc_name}.")
+    parser.add_argument("--path", type=Path, help="write the reference to this file")
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help=f"exit 1 if --path (default: the shipped {doc_name}) differs from the schema",
+    )
     args = parser.parse_args(argv)
-    text = generate()
-    if args.stdout:
-        sys.stdout.write(text)
-        return 0
     if args.check:
-        current = args.path.read_text(encoding="utf-8") if args.path.is_file() else None
+        path = args.path or shipped_doc(doc_name)
+        current = path.read_text(encoding="utf-8") if path.is_file() else None
         if current != text:
-            print(f"{args.path} is stale; run python -m spraysolver.case.docs", file=sys.stderr)
+            print(f"{path} is stale; run {prog} --path {path}", file=sys.stderr)
             return 1
         return 0
-    args.path.parent.mkdir(parents=True, exist_ok=True)
-    args.path.write_text(text, encoding="utf-8")
+    if args.path is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        args.path.write_text(text, encoding="utf-8")
+    except OSError as err:
+        print(f"{prog}: error: {args.path}: {err.strerror or err}", file=sys.stderr)
+        return 2
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print, write or check the case reference (``reference_main``)."""
+    return reference_main("python -m spraysolver.case.docs", DOC_NAME, generate(), argv)
 
 
 if __name__ == "__main__":

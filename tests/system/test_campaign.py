@@ -12,10 +12,11 @@ import json
 import math
 from pathlib import Path
 
+import netCDF4
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import CASES
+from helpers import CASES, REPO
 
 from spraysolver import cli
 from spraysolver.campaign import metrics
@@ -281,6 +282,21 @@ def test_failing_run_is_recorded_and_the_rest_completes(tmp_path, capsys):
     assert captured.out.count("failed: reached time.max_steps") == 4  # one line per run
 
 
+def assert_cf_1_8_integers_and_history(path, command: str) -> None:
+    """No 64-bit integer variable or attribute (CF-1.8 has none; compliance-checker's
+    cf:1.8 reports each as an error), and a ``history`` naming the command that wrote it."""
+    with netCDF4.Dataset(path) as ds:
+        assert f"spraysolver {command}" in ds.history
+        wide = [n for n, v in ds.variables.items() if v.dtype in (np.int64, np.uint64)]
+        for owner in (ds, *ds.variables.values()):
+            for key in owner.ncattrs():
+                value = owner.getncattr(key)
+                if isinstance(value, np.ndarray | np.integer) and value.dtype.itemsize == 8:
+                    wide += [f"{getattr(owner, 'name', '/')}:{key}"] * (value.dtype.kind in "iu")
+        assert wide == [], wide
+        assert ds["nx"].dtype == np.int32
+
+
 def test_report_and_plan_from_a_campaign(tmp_path, capsys):
     path, out = write(tmp_path), tmp_path / "out"
     run(path, out)
@@ -289,6 +305,8 @@ def test_report_and_plan_from_a_campaign(tmp_path, capsys):
     assert "Yv_L1" in text and "order" in text
     for name in ("convergence.nc", "convergence.csv", "convergence_Yv_L1.png"):
         assert (out / name).stat().st_size > 0
+    for name, command in (("campaign.nc", "campaign run"), ("convergence.nc", "campaign report")):
+        assert_cf_1_8_integers_and_history(out / name, command)
     conv = _data(out / "convergence.nc")
     assert conv["theoretical_order"].sel(metric="Yv_L1").values.tolist() == [1.0, 0.5]
     plan = ["campaign", "plan", str(out), "--order", "1", "--levels", "16", "32", "64"]
@@ -357,8 +375,9 @@ def test_nested_and_dotted_set_tables_are_the_same(tmp_path):
 def test_campaign_reference_is_generated_from_the_schema_and_its_example_is_valid(tmp_path):
     from spraysolver.campaign import docs
 
-    committed = docs.DOC_PATH.read_text(encoding="utf-8")
-    assert committed == docs.generate(), "run python -m spraysolver.campaign.docs"
+    committed = (REPO / "docs" / docs.DOC_NAME).read_text(encoding="utf-8")
+    stale = "run python -m spraysolver.campaign.docs --path docs/campaign-reference.md"
+    assert committed == docs.generate(), stale
     example = committed.split("```toml\n")[1].split("```")[0]
     assert 'case = "../evaporating-cloud-1d"' in example
     campaign, _ = load_campaign(

@@ -30,12 +30,6 @@ PACKAGE = Path(spraysolver.__file__).resolve().parent
 LOADERS = {"spec_from_file_location", "run_path", "SourceFileLoader", "exec_module"}
 """Calls that execute a Python file named by its path."""
 
-SOURCE_TREE_TOOLS = {"case/docs.py", "campaign/docs.py"}
-"""Developer tools that write the repository's ``docs/*.md`` from a checkout
-(``python -m spraysolver.case.docs``); they are the only modules that may name a path above the
-package."""
-
-
 def _escapes(node: ast.AST, depth: int) -> bool:
     """``Path(__file__)...parents[k]`` (or ``.parent`` chains) reaching above the package, for
     a module ``depth`` directories below the package root."""
@@ -62,7 +56,7 @@ def test_no_module_loads_files_from_outside_the_package(path):
         if isinstance(node, ast.Constant) and isinstance(node.value, str):
             for folder in ("postprocess/", "benchmarks/", "cases/"):
                 assert not node.value.startswith(folder), f"{relative}:{node.lineno}"
-        if relative not in SOURCE_TREE_TOOLS and isinstance(node, ast.Attribute | ast.Subscript):
+        if isinstance(node, ast.Attribute | ast.Subscript):
             assert not _escapes(node, depth), f"{relative}:{node.lineno} reaches above the package"
 
 

@@ -387,8 +387,9 @@ def test_mutated_cases_validate_or_raise_config_error(base, mutations):
 
 
 def test_committed_case_reference_is_up_to_date():
-    committed = docs.DOC_PATH.read_text(encoding="utf-8")
-    assert committed == docs.generate(), "stale: run python -m spraysolver.case.docs"
+    committed = (REPO / "docs" / docs.DOC_NAME).read_text(encoding="utf-8")
+    stale = "stale: run python -m spraysolver.case.docs --path docs/case-reference.md"
+    assert committed == docs.generate(), stale
 
 
 def test_case_reference_mentions_every_key():
