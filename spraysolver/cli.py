@@ -17,6 +17,12 @@ from spraysolver import __version__
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
+DESCRIPTION = (
+    "Coupled 1D/2D Lagrangian-Eulerian spray mini-solver: run a case, a refinement "
+    "campaign or a benchmark (the theory and the file formats: docs/theory.md)."
+)
+"""The text of ``spraysolver --help`` (plain text: the help shows it as it is)."""
+
 BENCH_WORKLOADS_HELP = """workloads:
   gas       2D gas step (HLLC, MUSCL-MC, SSP-RK2) in cell-updates/s, and the ratio to the
             plain-NumPy version of the same scheme
@@ -26,7 +32,7 @@ BENCH_WORKLOADS_HELP = """workloads:
             gas and parcel steps alone
   parcels   the block parcel step with the full droplet models in parcel-steps/s, and
             the ratio to its plain-NumPy version
-  startup   wall time of a small `spraysolver run` (sod-shock-tube) in a fresh interpreter
+  startup   wall time of a small spraysolver run (sod-shock-tube) in a fresh interpreter
   campaign  a small fixed campaign run end to end by the scheduler, against the sum of
             its runs' single-thread times"""
 """The workloads of ``spraysolver.bench.workloads.WORKLOADS`` for ``bench --help`` (written
@@ -41,7 +47,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every verb."""
-    parser = _Parser(prog="spraysolver", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="spraysolver", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"spraysolver {__version__}")
     verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
@@ -76,6 +82,15 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE"
     )
+
+    example = verbs.add_parser(
+        "example",
+        help="copy an example case to start from (without NAME: list them)",
+        description="Copy the example case NAME (one of those listed without arguments) "
+        "into the new directory DIR.",
+    )
+    example.add_argument("name", nargs="?", metavar="NAME")
+    example.add_argument("dest", nargs="?", type=Path, metavar="DIR")
 
     _campaign_parsers(verbs)
 
@@ -196,7 +211,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
     import time
 
     from spraysolver import outdir
-    from spraysolver.campaign.jobs import CAMPAIGN_NC
+    from spraysolver.campaign.jobs import CAMPAIGN_NC, jobs_of
     from spraysolver.campaign.runner import (
         CampaignInterrupted,
         Progress,
@@ -225,7 +240,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
     threads = None if threads == "auto" else threads
     workers = args.workers or default_workers(threads)
     t0 = time.perf_counter()
-    progress = Progress()
+    progress = Progress(len(jobs_of(campaign, case_dir, out)))
     try:
         results = run_campaign(
             campaign,
@@ -272,6 +287,7 @@ def _run(args: argparse.Namespace) -> int:
     from spraysolver.case.errors import BadInput
     from spraysolver.case.load import load_case
     from spraysolver.dirlock import DirectoryLock
+    from spraysolver.run.display import compile_notice
     from spraysolver.threads import set_threads
 
     case = load_case(args.case_dir, args.overrides)
@@ -284,7 +300,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.resume and args.overwrite:
         raise BadInput("--resume", "", "continues a run; it cannot be used with --overwrite")
     outdir.claim(out_dir, case)
-    with DirectoryLock(out_dir):
+    with DirectoryLock(out_dir), compile_notice(case, enabled=not args.quiet):
         outdir.recover_replaced_run(out_dir, args.overwrite)
         if args.resume:
             return _resume(args, case, out_dir)
@@ -374,6 +390,21 @@ def _validate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _example(args: argparse.Namespace) -> int:
+    from spraysolver import example, outdir
+    from spraysolver.case.errors import BadInput
+
+    if args.name is None:
+        print(example.example_list())
+        return EXIT_OK
+    if args.dest is None:
+        raise BadInput("DIR", "", "required: the new directory to copy the case into")
+    outdir.check_out_path(args.dest, "DIR")
+    target = example.copy_example(args.name, args.dest)
+    print(f"{target}: copied; run it with: spraysolver run {args.dest}")
+    return EXIT_OK
+
+
 def _bench(args: argparse.Namespace) -> int:
     from spraysolver.bench.workloads import run_benchmarks
 
@@ -390,11 +421,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and all("=" in text for text in getattr(args, "overrides", [])):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    # else ``--set mesh.nx 64``: the case loader refuses the "--set mesh.nx" in one line
     try:
         from spraysolver.case.errors import BadInput
 
-        if args.verb != "validate":  # checking a case needs no kernel
+        if args.verb not in ("validate", "example"):  # these need no kernel
             import spraysolver.case.build  # noqa: F401 - imports numba and llvmlite
     except (ImportError, OSError, MemoryError) as err:
         reason = f"{type(err).__name__}: {err}".split(". ")[0]
@@ -404,7 +439,13 @@ def _main(argv: list[str] | None) -> int:
             file=sys.stderr,
         )
         return EXIT_BAD_INPUT
-    handlers = {"run": _run, "validate": _validate, "bench": _bench, "campaign": _campaign}
+    handlers = {
+        "run": _run,
+        "validate": _validate,
+        "bench": _bench,
+        "campaign": _campaign,
+        "example": _example,
+    }
     try:
         return handlers[args.verb](args)
     except BadInput as err:

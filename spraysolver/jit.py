@@ -160,6 +160,11 @@ def choose_cpu_features() -> None:
         numba.config.CPU_FEATURES = None
 
 
+def is_kernel(dispatcher: object) -> bool:
+    """Whether ``dispatcher`` is one of spraysolver's kernels (made by ``kernel``)."""
+    return isinstance(dispatcher, _Kernel)
+
+
 def kernel(function: Callable | None = None, /, **options) -> Callable:
     """Decorator for numba kernels: ``@kernel`` or ``@kernel(inline="always")``; the
     ``options`` are ``numba.njit``'s."""

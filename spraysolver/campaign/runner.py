@@ -432,21 +432,22 @@ def check_disk(jobs: list[Job], out: Path, workers: int = 1) -> None:
 
 class Progress:
     """A tqdm bar on an interactive terminal, else one line per finished run on stdout;
-    both show the runs done of the total and the estimated time left."""
+    both show the runs done of the ``total`` (from the start) and the estimated time left."""
 
-    def __init__(self, stream=None) -> None:
+    def __init__(self, total: int, stream=None) -> None:
         self.stream = stream or sys.stdout
         self.bar = None
         if sys.stderr.isatty():
             from tqdm import tqdm
 
-            self.bar = tqdm(unit="run", desc="campaign")
+            self.bar = tqdm(total=total, unit="run", desc="campaign")
+        else:
+            print(f"campaign: {total} runs", file=self.stream, flush=True)
 
     def __call__(self, result: JobResult, done: int, total: int, left: float | None) -> None:
         """Show one finished (or skipped) run, and the estimated time ``left`` (s)."""
         eta = "" if left is None or done == total else f"about {duration(left)} left"
         if self.bar is not None:
-            self.bar.total = total
             self.bar.set_postfix_str(eta, refresh=False)
             self.bar.update(1)
             if result.status == "failed":

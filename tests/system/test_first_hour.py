@@ -1,58 +1,106 @@
-"""What a new user meets first: the compile notice, the README's first command run twice,
-``--resume`` of a finished run."""
+"""What a new user meets first: the compile notice (given when a kernel compiles, wherever
+in the run, and never when none does), the README's first command run twice, ``--resume``
+of a finished run."""
 
 from __future__ import annotations
 
-import io
 import json
+import os
 import shutil
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from helpers import CASES
 
+from spraysolver import jit
 from spraysolver.cli import main
-from spraysolver.run import display
+from spraysolver.simulation import Simulation
+
+NOTICE = "spraysolver: compiling the numba kernels"
 
 
-class _Stderr(io.StringIO):
-    def isatty(self) -> bool:  # like a pipe or a log file: no progress bar
-        return False
+def _fresh_kernel():
+    """A kernel that is not in numba's cache (made without one), so that calling it compiles:
+    what an install or an edit of the code does to every kernel."""
+
+    def add_one(x):
+        return x + 1.0
+
+    options = {"nopython": True, "boundscheck": None, "error_model": "numpy", "nogil": True}
+    return jit._Kernel(py_func=add_one, locals={}, targetoptions=options)
 
 
-def _first_step(monkeypatch, seconds: float) -> str:
-    """What ``_Progress`` prints on a non-terminal stderr when the first step takes
-    ``seconds`` (with the notice threshold lowered to 0.2 s to keep the test short)."""
-    err = _Stderr()
-    monkeypatch.setattr(display.sys, "stderr", err)
-    monkeypatch.setattr(display, "COMPILE_NOTICE_AFTER", 0.2)
-    progress = display._Progress(1.0, True, 0.0, "the hllc / mc gas step")
-    time.sleep(seconds)
-    progress.update(0.1)
-    time.sleep(0.4)  # a notice due after the first step would show up here
-    progress.update(0.2)
-    progress.close()
-    return err.getvalue()
+def _run_sod(tmp_path: Path, capsys, name: str, *extra: str) -> str:
+    """An in-process ``spraysolver run`` of a small Sod tube; its stderr."""
+    argv = ["run", str(CASES / "sod-shock-tube"), "--out", str(tmp_path / name)]
+    assert main([*argv, "--set", "mesh.nx=20", *extra]) == 0
+    return capsys.readouterr().err
 
 
-def test_a_slow_first_step_says_it_is_compiling_once_without_a_terminal(monkeypatch):
-    text = _first_step(monkeypatch, 0.6)
-    assert text.count("\n") == 1 and "compiling the numba kernels" in text
-    assert "hllc / mc gas step" in text and "cached afterwards" in text
+def test_a_compile_while_the_case_is_built_is_announced(tmp_path, capsys, monkeypatch):
+    """A kernel compiling before the first step (while the case is built, where the timed
+    notice could not see it) gets the notice, once, naming the models."""
+    _run_sod(tmp_path, capsys, "warm", "--quiet")  # every kernel of the case is loaded
+    kernel, build = _fresh_kernel(), Simulation.__init__
+
+    def build_and_compile(self, case):
+        kernel(1.0)
+        build(self, case)
+
+    monkeypatch.setattr(Simulation, "__init__", build_and_compile)
+    err = _run_sod(tmp_path, capsys, "cold")
+    assert err.count(NOTICE) == 1 and "hllc / mc gas step" in err, err
 
 
-def test_a_fast_first_step_prints_nothing(monkeypatch):
-    assert _first_step(monkeypatch, 0.0) == ""
+def test_a_compile_late_in_the_run_is_announced(tmp_path, capsys, monkeypatch):
+    """A kernel first called at the 5th step (an injector that starts late) is announced
+    then; the first step was fast, so the timed notice said nothing."""
+    _run_sod(tmp_path, capsys, "warm", "--quiet")
+    kernel, step = _fresh_kernel(), Simulation.step
+
+    def step_and_compile(self, dt):
+        step(self, dt)
+        if self.steps == 5:
+            kernel(1.0)
+
+    monkeypatch.setattr(Simulation, "step", step_and_compile)
+    assert _run_sod(tmp_path, capsys, "late").count(NOTICE) == 1
 
 
-def test_quiet_runs_print_no_notice(monkeypatch):
-    err = _Stderr()
-    monkeypatch.setattr(display.sys, "stderr", err)
-    monkeypatch.setattr(display, "COMPILE_NOTICE_AFTER", 0.0)
-    progress = display._Progress(1.0, False, 0.0, "models")
-    time.sleep(0.2)
-    progress.close()
-    assert err.getvalue() == ""
+def test_a_slow_first_step_on_a_warm_run_says_nothing_about_compiling(
+    tmp_path, capsys, monkeypatch
+):
+    """A loaded machine: the first step takes 2.5 s, longer than the 2 s after which the
+    timed notice claimed a compilation, but nothing compiles (the kernels are loaded)."""
+    _run_sod(tmp_path, capsys, "warm", "--quiet")
+    step = Simulation.step
+
+    def slow_first_step(self, dt):
+        if self.steps == 0:
+            time.sleep(2.5)
+        step(self, dt)
+
+    monkeypatch.setattr(Simulation, "step", slow_first_step)
+    err = _run_sod(tmp_path, capsys, "loaded")
+    assert "compiling" not in err, err
+
+
+@pytest.mark.slow
+def test_a_cold_cache_compiles_with_a_notice_and_a_warm_one_without(tmp_path):
+    """The first run of the injected spray with an empty numba cache says once, before it
+    compiles, that it does; the same run again says nothing (about 1 min of compilation)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    command = [sys.executable, "-m", "spraysolver", "run", str(CASES / "injected-spray-1d")]
+    for attempt, expected in ((1, 1), (2, 0)):
+        out = ["--out", str(tmp_path / f"run{attempt}"), "--set", "time.end=2e-4"]
+        done = subprocess.run(
+            [*command, *out], capture_output=True, text=True, env=env, timeout=1200
+        )
+        assert done.returncode == 0, done.stderr
+        assert done.stderr.count(NOTICE) == expected, done.stderr
 
 
 def test_first_command_twice_and_resume_of_a_completed_run(tmp_path, capsys):
