@@ -304,13 +304,10 @@ class ParcelWriter:
             ds.createDimension("parcel", None)
             rows = ds.createVariable("row_size", "i4", ("time",))
             rows.setncatts({"long_name": "parcels in each snapshot", "sample_dimension": "parcel"})
+            # the snapshot time of each row: a coordinate of the rows, not a second time
+            # axis (no standard_name or axis, so that CF clients find one: ``time``)
             ptime = ds.createVariable("parcel_time", "f8", ("parcel",))
-            ptime.setncatts(
-                {
-                    **{k: v for k, v in TIME_ATTRS.items() if k != "axis"},
-                    "long_name": "simulated time of the snapshot",
-                }
-            )
+            ptime.setncatts({"units": "s", "long_name": "simulated time of the snapshot"})
             for name in self.names:
                 units, long_name = PARCEL_ATTRS[name]
                 var = ds.createVariable(f"parcel_{name}", "f8", ("parcel",))

@@ -58,6 +58,8 @@ import numpy as np
 import xarray as xr
 from scipy.optimize import nnls
 
+from spraysolver.analysis.cf import cf_dataset
+
 GCI_SAFETY = 1.25
 """Roache's safety factor for a three-grid study."""
 CONFIDENCE = 0.95
@@ -413,7 +415,7 @@ def report(directory: Path, q: float = 2.0, resamples: int = 2000) -> tuple[str,
     conv = analyse(ds, q, resamples)
     out = Path(directory)
     nc, csv_path = out / "convergence.nc", out / "convergence.csv"
-    conv.to_netcdf(nc)
+    cf_dataset(conv, "spraysolver campaign report").to_netcdf(nc)
     write_csv(conv, csv_path)
     return table(conv), [nc, csv_path, *plot(conv, out)]
 

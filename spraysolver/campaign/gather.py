@@ -32,6 +32,7 @@ import numpy as np
 import xarray as xr
 
 from spraysolver import __version__
+from spraysolver.analysis.cf import cf_dataset
 from spraysolver.campaign import metrics
 from spraysolver.campaign.jobs import CAMPAIGN_NC, Job
 from spraysolver.campaign.schema import Campaign, Metric, seed_list
@@ -103,7 +104,7 @@ def write_campaign_nc(
     }
     path = out / CAMPAIGN_NC
     tmp = path.with_suffix(".nc.tmp")
-    ds.to_netcdf(tmp, format="NETCDF4")
+    cf_dataset(ds, "spraysolver campaign run").to_netcdf(tmp, format="NETCDF4")
     os.replace(tmp, path)
     return path
 

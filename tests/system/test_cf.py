@@ -85,7 +85,10 @@ def test_parcels_nc_is_a_point_dsg(runs):
         assert int(ds.row_size.sum()) == ds.sizes["parcel"]
         # every parcel row has its time and position as coordinates (CF-1.8 section 9)
         assert {"parcel_time", "parcel_x"} <= set(ds.parcel_d.coords)
-        assert ds.cf.axes == {"T": ["parcel_time", "time"], "X": ["parcel_x"]}
+        # one time axis, the snapshots' (two would make ds.cf["T"] ambiguous and raise)
+        assert ds.cf.axes == {"T": ["time"], "X": ["parcel_x"]}
+        assert ds.cf["T"].name == "time" and ds.cf["time"].name == "time"
+        assert "standard_name" not in ds.parcel_time.attrs and ds.parcel_time.units == "s"
         starts = np.concatenate([[0], np.cumsum(ds.row_size.values)[:-1]])
         np.testing.assert_array_equal(ds.parcel_time.values[starts], ds.time.values)
         for k, (start, n) in enumerate(zip(starts, ds.row_size.values, strict=True)):

@@ -18,7 +18,12 @@ import xarray as xr
 
 from spraysolver.analysis import convergence as conv
 
-ANALYSIS = {"spraysolver", "spraysolver.analysis", "spraysolver.analysis.convergence"}
+ANALYSIS = {
+    "spraysolver",
+    "spraysolver.analysis",
+    "spraysolver.analysis.cf",
+    "spraysolver.analysis.convergence",
+}
 
 NX = np.array([16, 32, 64, 128, 256])
 DX = 1.0 / NX
