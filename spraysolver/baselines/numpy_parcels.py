@@ -14,7 +14,7 @@ What it is
     universal gas constant).
 
 Why it exists
-    Issue 3 asks ``spraysolver bench parcels`` for the ratio of the numba parcel-steps per
+    ``spraysolver bench parcels`` reports the ratio of the numba parcel-steps per
     second to those of what a competent NumPy programmer would write for the same numerics.
     The baseline is meant to be honest: nothing is done twice, nothing is slowed down on
     purpose, and work the numba kernel does not do (the diagnostic convective heat

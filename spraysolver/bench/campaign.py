@@ -10,7 +10,7 @@ differ by a factor of about 300) is run twice into temporary directories:
    ``threads = "auto"``: its wall time end to end (estimating the runs, starting the worker
    processes, the runs, gathering ``campaign.nc``) is the value.
 
-The issue's bound is ``1.15 * max(total / cores, longest)``; ``meets_target`` says whether
+The target bound is ``1.15 * max(total / cores, longest)``; ``meets_target`` says whether
 the wall time is within it. ``same_results`` checks that both passes wrote the same
 ``campaign.nc`` (the schedule never changes a result).
 """
@@ -26,7 +26,7 @@ from spraysolver.bench.common import BENCH_CASES, BenchmarkError, Result
 
 CAMPAIGN = BENCH_CASES / "campaign-1d" / "campaign.toml"
 BOUND_FACTOR = 1.15
-"""Issue 12: a campaign's wall time is at most this times max(total / cores, longest run)."""
+"""Target: a campaign's wall time is at most this times max(total / cores, longest run)."""
 
 
 def _run(campaign_file: Path, out: Path, workers: int, threads: int | str) -> tuple[float, list]:

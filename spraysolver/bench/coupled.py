@@ -11,7 +11,7 @@ Each step of ``Simulation.step`` is timed and split by wrapping the parts it cal
 * ``dt``: the time-step computation (``Simulation.stable_dt``), done once per step;
 * ``other``: the rest (midpoint gas state, ``U += S dt``, Python overhead).
 
-Measured in the same run for the issue's criterion: the standalone gas step
+Measured in the same run for the target: the standalone gas step
 (``Gas.advance(dt)`` once, as ``spraysolver bench gas`` does) and the standalone parcel
 kernel on the same parcels, as ``spraysolver bench parcels`` does; ``ratio_to_parts`` is
 the coupled step time over their sum (target <= 1.5). Deposition alone (the standalone
@@ -33,7 +33,7 @@ from spraysolver.bench.common import BENCH_CASES, Result, median_spread
 
 CASE = BENCH_CASES / "spray-jet-2d"
 TARGET_RATIO = 1.5
-"""Issue 4: the coupled step costs at most this times the standalone gas + parcel steps."""
+"""Target: the coupled step costs at most this times the standalone gas + parcel steps."""
 
 
 def jet_parcels(sim, n_parcels: int, seed: int = 7) -> None:

@@ -52,9 +52,9 @@ GAS_SIZES = ((256, 256), (512, 512))
 GAS_CFL = 0.4
 GAS_SCHEME = {"flux": "hllc", "reconstruction": "mc", "integrator": "ssp-rk2"}
 GAS_TARGET = 10e6
-"""Issue target: cell-updates per second on one core."""
+"""Target: cell-updates per second on one core."""
 GAS_RATIO_TARGET = 20.0
-"""Issue target: speed-up over the plain NumPy baseline."""
+"""Target: speed-up over the plain NumPy baseline."""
 
 
 @cache
@@ -329,7 +329,7 @@ def _gas_text(r: dict) -> str:
 STARTUP_CASE = BENCH_CASES / "sod-shock-tube"
 STARTUP_NX = 50
 STARTUP_TARGET = 3.0
-"""Issue target: wall seconds of a small ``spraysolver run`` with a warm numba cache."""
+"""Target: wall seconds of a small ``spraysolver run`` with a warm numba cache."""
 
 
 def _run_case(case_dir: Path, nx: int, out: Path) -> tuple[float, dict]:
@@ -418,7 +418,7 @@ def startup_workload(
 
 PARCEL_MODELS = ("schiller-naumann", "ranz-marshall", "spalding")
 PARCEL_TARGET = 20e6
-"""Issue 3 target: parcel-steps per second on one core."""
+"""Target: parcel-steps per second on one core."""
 
 
 def parcel_case(nx: int, ny: int, n_parcels: int, seed: int = 1):
@@ -741,7 +741,7 @@ WORKLOADS: dict[str, Callable[[], Iterator[Result]]] = {
 THREADED = ("gas", "parcels", "coupled")
 """Workloads measured once per thread count, 1 to ``usable_cores()``."""
 SPEEDUP_TARGET = 1.8
-"""Issue target: two threads at least this times one thread (gas on 512 x 512, parcels)."""
+"""Target: two threads at least this times one thread (gas on 512 x 512, parcels)."""
 
 
 def threaded(workload: Callable[[], Iterator[Result]]) -> Iterator[Result]:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from spraysolver.campaign.jobs import Job, JobResult
 
 SLACK = 0.15
-"""Share of the cores a run may exceed on one thread: the issue's bound on a campaign's wall
+"""Share of the cores a run may exceed on one thread: the target bound on a campaign's wall
 time allows 15 % over ``max(total / cores, longest run)``."""
 
 

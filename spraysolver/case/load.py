@@ -29,7 +29,8 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ConfigError(
             "--set",
             key if _DOTTED_KEY.fullmatch(key) else toml_value(key) if key else "",
-            f"--set expects KEY=VALUE, e.g. --set mesh.nx=256 (got {toml_value(text)})",
+            f"--set expects KEY=VALUE, without spaces around =, e.g. --set mesh.nx=256 "
+            f"(got {toml_value(text)})",
         )
     if not _DOTTED_KEY.fullmatch(key):
         raise ConfigError(
