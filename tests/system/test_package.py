@@ -88,12 +88,8 @@ def _site_packages(env: Path) -> Path:
     return Path(scheme["purelib"])
 
 
-@pytest.mark.slow
-def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
-    """Build a wheel from a copy of the tracked files, install it into a fresh venv whose
-    dependencies come from this environment (a .pth line, no network), and run
-    ``campaign report`` and ``bench startup`` from a directory without the source tree."""
-    src = tmp_path / "src"
+def _copy_tracked(src: Path) -> Path:
+    """A copy of the repository's tracked files in ``src`` (no build products, no outputs)."""
     files = subprocess.run(
         ["git", "ls-files"], cwd=REPO, capture_output=True, text=True, check=True
     ).stdout.split()
@@ -101,6 +97,94 @@ def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
         if (REPO / name).is_file():
             (src / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(REPO / name, src / name)
+    return src
+
+
+def _fresh_venv(env: Path) -> Path:
+    """A new virtual environment whose dependencies come from this one (a .pth line, no
+    network); its python."""
+    venv.create(env, with_pip=False)
+    deps = [p for p in sys.path if p.endswith("site-packages")]
+    (_site_packages(env) / "deps.pth").write_text("\n".join(deps) + "\n")
+    return env / "bin" / "python"
+
+
+def _pip_install(python: Path, target: Path) -> None:
+    """``pip install --no-deps TARGET`` (a wheel or a source tree) into ``python``'s venv."""
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "--python",
+            str(python),
+            "install",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            str(target),
+        ],
+        check=True,
+        timeout=600,
+    )
+
+
+CLEAN = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+"""The environment of the installed package's commands: nothing but the venv on the path."""
+
+
+@pytest.mark.slow
+def test_pip_install_ships_examples_docs_and_the_plot_module(tmp_path):
+    """``pip install .`` (not editable) into a fresh venv, then from a directory without the
+    source tree: ``spraysolver example`` copies a shipped case, it runs, the plot module
+    draws it, the references print (writing nothing into site-packages) and the docs are
+    installed."""
+    python = _fresh_venv(tmp_path / "env")
+    _pip_install(python, _copy_tracked(tmp_path / "src"))
+    site = _site_packages(tmp_path / "env")
+    before = sorted(p.relative_to(site) for p in site.rglob("*") if "__pycache__" not in p.parts)
+    work = tmp_path / "work"  # no source tree here or above
+    work.mkdir()
+    bin_dir = tmp_path / "env" / "bin"
+
+    def run(*args: str | Path) -> subprocess.CompletedProcess:
+        done = subprocess.run(
+            [*map(str, args)], cwd=work, env=CLEAN, capture_output=True, text=True, timeout=900
+        )
+        assert done.returncode == 0, (args, done.stderr)
+        return done
+
+    listed = run(bin_dir / "spraysolver", "example").stdout
+    assert "sod-shock-tube" in listed and "spray-jet-2d" in listed
+    run(bin_dir / "spraysolver", "example", "sod-shock-tube", "sod")
+    assert (work / "sod" / "case.toml").read_bytes() == (
+        CASES / "sod-shock-tube" / "case.toml"
+    ).read_bytes()
+    run(bin_dir / "spraysolver", "run", "sod", "--set", "mesh.nx=40", "--quiet")
+    pngs = run(python, "-m", "spraysolver.analysis.plot_fields", "sod/output/fields.nc").stdout
+    assert sorted(Path(line).name for line in pngs.splitlines()) == [
+        "fields_diagnostics.png",
+        "fields_profiles.png",
+    ]
+    printed = run(python, "-m", "spraysolver.case.docs").stdout
+    assert printed == (REPO / "docs" / "case-reference.md").read_text(encoding="utf-8")
+    run(python, "-m", "spraysolver.case.docs", "--check")  # the shipped copy is current
+    where = "import pathlib, spraysolver.docs as d; print(pathlib.Path(d.__file__).parent)"
+    docs = run(python, "-c", where).stdout.strip()
+    assert docs.startswith(str(site))
+    for name in ("theory.md", "case-reference.md", "campaign-reference.md", "validation.md"):
+        assert (Path(docs) / name).read_bytes() == (REPO / "docs" / name).read_bytes()
+    assert not (Path(docs) / "make_validation_plot.py").exists()  # a source-tree tool
+    after = sorted(p.relative_to(site) for p in site.rglob("*") if "__pycache__" not in p.parts)
+    assert after == before  # nothing written into the installation
+
+
+@pytest.mark.slow
+def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
+    """Build a wheel from a copy of the tracked files, install it into a fresh venv whose
+    dependencies come from this environment (a .pth line, no network), and run
+    ``campaign report`` and ``bench startup`` from a directory without the source tree."""
+    src = _copy_tracked(tmp_path / "src")
     dist = tmp_path / "dist"
     subprocess.run(
         [
@@ -119,33 +203,15 @@ def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
         timeout=600,
     )
     wheel = next(dist.glob("spraysolver-*.whl"))
+    python = _fresh_venv(tmp_path / "env")
+    _pip_install(python, wheel)
     env = tmp_path / "env"
-    venv.create(env, with_pip=False)
-    deps = [p for p in sys.path if p.endswith("site-packages")]
-    (_site_packages(env) / "deps.pth").write_text("\n".join(deps) + "\n")
-    python = env / "bin" / "python"
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "--python",
-            str(python),
-            "install",
-            "--no-deps",
-            "-q",
-            str(wheel),
-        ],
-        check=True,
-        timeout=600,
-    )
     work = tmp_path / "work"  # no source tree here or above
     work.mkdir()
-    clean = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     where = subprocess.run(
         [python, "-c", "import spraysolver; print(spraysolver.__file__)"],
         cwd=work,
-        env=clean,
+        env=CLEAN,
         capture_output=True,
         text=True,
         check=True,
@@ -167,7 +233,7 @@ def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
     report = subprocess.run(
         [env / "bin" / "spraysolver", "campaign", "report", str(out)],
         cwd=work,
-        env=clean,
+        env=CLEAN,
         capture_output=True,
         text=True,
         timeout=600,
@@ -178,7 +244,7 @@ def test_wheel_install_runs_campaign_report_and_bench_startup(tmp_path):
     startup = subprocess.run(
         [env / "bin" / "spraysolver", "bench", "startup", "--json"],
         cwd=work,
-        env=clean,
+        env=CLEAN,
         capture_output=True,
         text=True,
         timeout=1200,
