@@ -22,7 +22,7 @@ from pathlib import Path
 
 from spraysolver.campaign import cost
 from spraysolver.campaign.jobs import Job, JobResult, is_done, jobs_of
-from spraysolver.campaign.schedule import Planned, Schedule, duration
+from spraysolver.campaign.schedule import Planned, Schedule
 from spraysolver.campaign.schema import Campaign
 from spraysolver.case.errors import BadInput
 from spraysolver.case.load import load_case
@@ -30,6 +30,7 @@ from spraysolver.case.rules import output_bytes
 from spraysolver.dirlock import DirectoryLock
 from spraysolver.outdir import check_disk as check_disk_space
 from spraysolver.output import OUTPUT_FILES, write_run_json
+from spraysolver.run.display import duration
 
 
 def run_job(job: Job, threads: int | None = None) -> JobResult:

@@ -127,13 +127,3 @@ class Schedule:
             (max(p.seconds - (now - t0), 0.0) for p, _, t0 in self.running.values()), default=0.0
         )
         return correction * max(self.remaining(now) / at_a_time, longest)
-
-
-def duration(seconds: float) -> str:
-    """``42 s``, ``3 min 05 s`` or ``2 h 07 min``: a time left for the progress display."""
-    s = round(seconds)
-    if s < 60:
-        return f"{s} s"
-    if s < 3600:
-        return f"{s // 60} min {s % 60:02d} s"
-    return f"{s // 3600} h {s % 3600 // 60:02d} min"

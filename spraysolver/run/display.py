@@ -18,7 +18,6 @@ from contextlib import contextmanager
 
 from numba.core import event
 
-from spraysolver.campaign.schedule import duration
 from spraysolver.jit import is_kernel
 from spraysolver.run.handler import Handler, Run
 
@@ -171,3 +170,13 @@ class LogProgress:
             text += f", about {duration(left)} left"
         print(text, file=self.stream or sys.stderr, flush=True)
 
+
+def duration(seconds: float) -> str:
+    """``42 s``, ``3 min 05 s`` or ``2 h 07 min``: a time left for the progress
+    display (of a run, and of a campaign: ``campaign.runner``)."""
+    s = round(seconds)
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60:02d} s"
+    return f"{s // 3600} h {s % 3600 // 60:02d} min"

@@ -20,7 +20,7 @@ Layers, lowest first; a module may import from its own layer or a lower one only
 7. ``output``, ``checkpoint``, ``dirlock``, ``outdir`` (files of a run).
 8. ``simulation`` (the state and the step).
 9. ``run`` (the run loop and its handlers).
-10. ``campaign``, ``analysis``, ``baselines``, ``bench``.
+10. ``campaign``, ``analysis``, ``baselines``, ``bench``, ``example`` (the shipped cases).
 11. ``cli``, ``__main__``.
 """
 
@@ -55,7 +55,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("output", "checkpoint", "dirlock", "outdir"),
     ("simulation",),
     ("run",),
-    ("campaign", "analysis", "baselines", "bench"),
+    ("campaign", "analysis", "baselines", "bench", "example"),
     ("cli", "__main__"),
 )
 KERNEL_LAYERS = (2, 5)

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from spraysolver.campaign.jobs import Job, JobResult
-from spraysolver.campaign.schedule import SLACK, Planned, Schedule, allot, duration
+from spraysolver.campaign.schedule import SLACK, Planned, Schedule, allot
+from spraysolver.run.display import duration
 
 
 def _planned(seconds: list[float]) -> list[Planned]:
