@@ -94,8 +94,9 @@ case and seed, so the results are bit-identical whatever executor and worker cou
   at the end. Its metrics are NaN. A pool worker that dies (killed by the OS or a user)
   costs only the run it was running one of its 3 attempts. A metric that is NaN in every
   completed run is reported by `campaign run` (a warning) and refused by `campaign report`.
-- **Progress.** A bar on an interactive terminal, else one line per finished run; both show
-  the runs done of the total and the estimated time left (the estimates of the runs not
+- **Progress.** A bar on an interactive terminal, else a first line with the number of
+  runs and one line per finished run; both show the runs done of the total (from the
+  start) and the estimated time left (the estimates of the runs not
   finished over the runs at a time, corrected by the measured wall times of the finished
   ones).
 
