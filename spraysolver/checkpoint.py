@@ -198,11 +198,13 @@ def restore_spray(spray: Any, state: dict[str, np.ndarray]) -> None:
 # ---------------------------------------------------------------------- the output files
 def verify_outputs(out_dir: Path, case_toml: str, seed: int, progress: Progress) -> None:
     """Refuse to continue output files that are not this run's: ``fields.nc`` (and
-    ``parcels.nc`` when the checkpoint counts snapshots) must hold this case
+    ``parcels.nc`` when the checkpoint counts snapshots), with the files that continue them
+    (``analysis.outputs``), must hold this case
     (``case_toml`` and ``seed`` attributes) and, record by record, the bytes the run wrote
     before the checkpoint (``Progress.field_digest``). ``CheckpointError`` names the file."""
     import netCDF4
 
+    from spraysolver.analysis.outputs import set_paths
     from spraysolver.output import FIELDS_FILE, PARCELS_FILE
 
     files = [(FIELDS_FILE, progress.field_records, progress.field_digest, progress.field_variables)]
@@ -217,22 +219,25 @@ def verify_outputs(out_dir: Path, case_toml: str, seed: int, progress: Progress)
         )
     for name, records, digest, names in files:
         path = Path(out_dir) / name
+        got, left = "", records
         try:
-            with netCDF4.Dataset(path, "r") as ds:
-                attrs = {key: ds.getncattr(key) for key in ds.ncattrs()}
-                if attrs.get("case_toml") != case_toml or int(attrs.get("seed", -1)) != seed:
-                    raise CheckpointError(
-                        f"{path}: belongs to another run (its case_toml or seed differ from "
-                        "the checkpoint's); it cannot be continued"
-                    )
-                if len(ds.dimensions["time"]) < records:
-                    raise ValueError(
-                        f"holds {len(ds.dimensions['time'])} outputs, the "
-                        f"checkpoint expects {records}"
-                    )
-                got = ""
-                for one in record_digests(ds, 0, records, names):
-                    got = chain(got, one)
+            for part in set_paths(path) or [path]:  # fields.nc, fields_000001.nc, ...
+                with netCDF4.Dataset(part, "r") as ds:
+                    attrs = {key: ds.getncattr(key) for key in ds.ncattrs()}
+                    if attrs.get("case_toml") != case_toml or int(attrs.get("seed", -1)) != seed:
+                        raise CheckpointError(
+                            f"{part}: belongs to another run (its case_toml or seed differ "
+                            "from the checkpoint's); it cannot be continued"
+                        )
+                    take = min(left, len(ds.dimensions["time"]))
+                    for one in record_digests(ds, 0, take, names):
+                        got = chain(got, one)
+                    left -= take
+                if left == 0:
+                    break
+            if left:
+                have = records - left
+                raise ValueError(f"holds {have} outputs, the checkpoint expects {records}")
         except (OSError, RuntimeError, KeyError, IndexError, ValueError) as err:
             if isinstance(err, CheckpointError):
                 raise

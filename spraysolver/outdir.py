@@ -21,11 +21,12 @@ import sys
 from pathlib import Path
 
 from spraysolver import checkpoint
+from spraysolver.analysis.outputs import set_paths
 from spraysolver.case.errors import BadInput
 from spraysolver.case.rules import output_bytes, outputs_of
 from spraysolver.case.schema import Case
 from spraysolver.checkpoint import CHECKPOINT_FILE
-from spraysolver.output import FIELDS_FILE, OUTPUT_FILES, RUN_FILE, SPACE_MARGIN, output_records
+from spraysolver.output import FIELDS_FILE, RUN_FILE, SPACE_MARGIN, output_records, run_files
 
 MAX_PATH = 4096 - 64
 """Longest output directory path: PATH_MAX (4096 on Linux) less room for the file names."""
@@ -96,7 +97,7 @@ def claim(out_dir: Path, case: Case) -> None:
 
 def previous_run(out_dir: Path, overwrite: bool) -> list[str]:
     """The output files of a run already in ``out_dir``; refused unless ``overwrite``."""
-    existing = [name for name in OUTPUT_FILES if (out_dir / name).exists()]
+    existing = run_files(out_dir)
     if existing and not overwrite:
         raise BadInput(
             out_dir,
@@ -117,9 +118,10 @@ def check_disk(
     Each run needs its outputs (``run_bytes``, from ``case.rules.output_bytes``) times the
     margin ``output.SPACE_MARGIN`` for the file format; each of the ``running`` runs at a
     time needs besides the copy its next output is written to (``output.FieldWriter``
-    writes each output to a copy of the file, renamed over it when complete), counted as
-    the largest run's. One run alone thus needs its outputs twice. ``what`` names what
-    needs the space, ``key`` the case key to name, ``advice`` what to change.
+    writes each output to a copy of the file it goes into, renamed over it when complete),
+    counted, generously, as the largest run's. One run alone thus needs its outputs twice.
+    ``what`` names what needs the space, ``key`` the case key to name, ``advice`` what to
+    change.
     """
     if not run_bytes:
         return
@@ -141,15 +143,16 @@ def check_disk(
 
 def completed(out_dir: Path, case: Case) -> bool:
     """Whether ``out_dir`` holds a completed run of exactly ``case``: ``run.json`` says
-    ``completed``, and ``fields.nc`` opens, carries the same resolved case (its
-    ``case_toml`` attribute) and ends at the case's end time."""
+    ``completed``, and the last of its field files (``fields.nc``, or the last file that
+    continues it) opens, carries the same resolved case (its ``case_toml`` attribute) and
+    ends at the case's end time."""
     import netCDF4
 
     try:
         record = json.loads((out_dir / RUN_FILE).read_text(encoding="utf-8"))
         if record.get("status") != "completed":
             return False
-        with netCDF4.Dataset(out_dir / FIELDS_FILE, "r") as ds:
+        with netCDF4.Dataset(set_paths(out_dir / FIELDS_FILE)[-1], "r") as ds:  # the last
             written = ds.getncattr("case_toml")
             last = float(ds["time"][-1])
     except (OSError, ValueError, KeyError, AttributeError, IndexError, RuntimeError):
@@ -236,7 +239,7 @@ def discard_replaced_run(out_dir: Path) -> None:
 
 def _put_back(out_dir: Path, backup: Path) -> None:
     """Replace the output files of ``out_dir`` by the run set aside in ``backup``."""
-    for name in OUTPUT_FILES:
+    for name in run_files(out_dir):
         (out_dir / name).unlink(missing_ok=True)
     for path in backup.iterdir():
         os.replace(path, out_dir / path.name)

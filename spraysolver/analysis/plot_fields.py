@@ -33,6 +33,8 @@ from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from spraysolver.analysis import outputs
+
 FIELDS = ("rho", "u", "v", "p", "T", "Y_vapor", "liquid_mass_density", "parcels_per_cell")
 """Mesh fields a spraysolver ``fields.nc`` holds (``v`` only in 2D)."""
 SERIES = ("gas_mass", "liquid_mass", "total_mass", "momentum_x", "total_energy", "n_parcels")
@@ -70,7 +72,7 @@ def open_fields(path: Path) -> xr.Dataset:
     if not path.is_file():
         raise PlotError(f"{path}: no such file")
     try:
-        ds = xr.open_dataset(path)
+        ds = outputs.open_fields(path)  # with the files that continue it, if any
     except Exception as err:  # netCDF4/h5netcdf/scipy each raise their own types
         raise PlotError(f"{path}: not a readable netCDF file ({type(err).__name__})") from err
     two_d = "y" in ds.dims

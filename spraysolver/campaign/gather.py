@@ -33,6 +33,7 @@ import xarray as xr
 
 from spraysolver import __version__
 from spraysolver.analysis.cf import cf_dataset
+from spraysolver.analysis.outputs import open_fields
 from spraysolver.campaign import metrics
 from spraysolver.campaign.jobs import CAMPAIGN_NC, Job
 from spraysolver.campaign.schema import Campaign, Metric, seed_list
@@ -155,7 +156,7 @@ class _Table:
             self.completed[r, lv, s] = 1
             self.steps[r, lv, s] = record["steps"]
             self.n_end[r, lv, s] = record.get("n_parcels", -1)
-            with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+            with open_fields(job.out_dir) as ds:  # fields.nc and the files continuing it
                 self.exponent_b[r] = ds.attrs["parcel_exponent_b"]
                 self.n_target[r, lv] = ds.attrs["n_parcels_target"]
                 for metric in self.campaign.metric:
@@ -319,7 +320,7 @@ def _reference(
     times: dict[str, np.ndarray | None] = {}
     units: dict[str, str] = {}
     for job in ref_jobs:
-        with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+        with open_fields(job.out_dir) as ds:  # fields.nc and the files continuing it
             for metric in campaign.metric:
                 v, t = _extract(ds, metric)
                 values[metric.name].append(v)

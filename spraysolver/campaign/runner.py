@@ -29,7 +29,7 @@ from spraysolver.case.load import load_case
 from spraysolver.case.rules import output_bytes
 from spraysolver.dirlock import DirectoryLock
 from spraysolver.outdir import check_disk as check_disk_space
-from spraysolver.output import OUTPUT_FILES, write_run_json
+from spraysolver.output import run_files, write_run_json
 from spraysolver.run.display import duration
 
 
@@ -54,9 +54,8 @@ def run_job(job: Job, threads: int | None = None) -> JobResult:
             set_threads(threads)
         out.mkdir(parents=True, exist_ok=True)
         with DirectoryLock(out, "campaign run"):
-            for name in OUTPUT_FILES:
-                if (out / name).is_file():
-                    (out / name).unlink()
+            for name in run_files(out):
+                (out / name).unlink()
             case = load_case(job.case_dir, list(job.overrides))
             run_simulation(Simulation(case), out, case_dir=Path(job.case_dir))
     except Interrupted as stop:

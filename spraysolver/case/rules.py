@@ -38,12 +38,11 @@ BYTES_PER_CELL = 8 * 5 * 6
 stage copy, output fields and slack)."""
 
 MAX_OUTPUTS = 100_000
-"""Most outputs a run may write. Each output writes a copy of ``fields.nc`` with the new
-record, renames it over the file (``output.FieldWriter``) and rewrites the checkpoint: at
-least 15 ms even for a 16-cell mesh on a local disk, and more as the file grows
+"""Most outputs a run may write. Each output writes a copy of the file it goes into with the
+new record, renames it over the file (``output.FieldWriter``; a file holds at most 64 MiB)
+and rewrites the checkpoint: at least 15 ms even for a 16-cell mesh on a local disk
 (``docs/performance.md``, "Publishing outputs"), so 1e5 outputs already cost hours of pure
-I/O and the files hold 1e5 records of HDF5 metadata; a finer ``output.interval`` is a
-mistake, not a study."""
+I/O; a finer ``output.interval`` is a mistake, not a study."""
 
 MAX_NESTING = 16
 """Deepest nesting of tables and arrays a case (or campaign) file may have: the deepest

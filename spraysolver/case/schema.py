@@ -125,6 +125,14 @@ class Output(Strict):
         description="write checkpoint.npz after every this many outputs (0: only when "
         "interrupted); spraysolver run --resume continues from it",
     )
+    records_per_file: int | None = Field(
+        None,
+        ge=1,
+        le=INT64_MAX,
+        description="outputs per file: fields.nc holds the first ones, then fields_000001.nc, "
+        "fields_000002.nc, ... (parcels.nc likewise); default as many as fit in 64 MiB, so "
+        "that every output costs the same to publish",
+    )
 
 
 # --------------------------------------------------------------------------- spray

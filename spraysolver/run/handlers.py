@@ -42,6 +42,7 @@ class OutputFiles(Handler):
             sim.attributes(),
             records=done.field_records if done.field_records else None,
             carrier_is_air=sim.case.gas.carrier.molar_mass == AIR.molar_mass,
+            records_per_file=sim.case.output.records_per_file,
         )
         self.parcels = None
         if sim.spray is not None and sim.case.output.parcels:
@@ -50,6 +51,7 @@ class OutputFiles(Handler):
                 g.dim,
                 sim.attributes(),
                 records=(done.parcel_records, done.parcel_rows) if done.field_records else None,
+                records_per_file=sim.case.output.records_per_file,
             )
         if not run.resume:
             self._write(sim, done)

@@ -121,3 +121,73 @@ def test_readers_in_other_processes_never_break_the_run_nor_see_partial_records(
             assert poll["t_last"] == float(final.time[k])
             assert poll["rho_last_sum"] == float(final.rho[k].sum())
     assert not list(out.glob(".*.writing"))  # no version left half-published
+
+
+SET_POLLER = r"""
+import json, os, sys, time
+import numpy as np
+from spraysolver.analysis.outputs import open_fields
+out, done = sys.argv[1], sys.argv[2]
+seen, errors = [], []
+while not os.path.exists(os.path.join(out, "fields.nc")):
+    time.sleep(0.01)
+while not os.path.exists(done):
+    try:
+        with open_fields(out) as ds:
+            ds = ds.load()
+        ok = all(bool(np.isfinite(ds[v].values).all()) for v in ds.data_vars)
+        seen.append({"n": ds.sizes["time"], "complete": ok, "times": ds.time.values.tolist(),
+                     "rho_last_sum": float(ds.rho[-1].sum())})
+    except Exception as err:
+        errors.append(repr(err))
+    time.sleep(0.2)
+print(json.dumps({"seen": seen, "errors": errors}))
+"""
+
+
+def test_readers_of_a_run_split_into_files_see_every_output_so_far(tmp_path):
+    """Five outputs per file (26 outputs: six files): a reader holding ``fields.nc`` keeps
+    it complete while the run fills it and moves on to the next files, and readers opening
+    the whole set again and again (``open_fields``) always see every output so far, in
+    order, as the finished files hold them."""
+    case = CASES / "density-wave-2d"
+    out, done = tmp_path / "read", tmp_path / "done"
+    readers = [
+        subprocess.Popen(
+            [sys.executable, "-c", code, str(path), str(done)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for code, path in ((HOLDER, out / "fields.nc"), (SET_POLLER, out), (SET_POLLER, out))
+    ]
+    try:
+        result = run_cli(case, out, "--set", "output.records_per_file=5")
+        time.sleep(0.7)  # the pollers read the finished files at least once more
+    finally:
+        done.touch()
+    reports = [r.communicate(timeout=120) for r in readers]
+    for r, (_, err) in zip(readers, reports, strict=True):
+        assert r.returncode == 0, err
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in out.glob("fields*.nc")) == [
+        "fields.nc",
+        *(f"fields_00000{k}.nc" for k in range(1, 6)),
+    ]
+    from spraysolver.analysis.outputs import open_fields
+
+    with open_fields(out) as ds:
+        final = ds.load()
+    assert final.sizes["time"] == 26
+    held = json.loads(reports[0][0])
+    assert 1 <= held["n"] <= 5  # the first file, as it was when opened
+    np.testing.assert_array_equal(held["time"], final.time.values[: held["n"]])
+    np.testing.assert_array_equal(held["rho_last"], final.rho.values[held["n"] - 1])
+    for report in (json.loads(text) for text, _ in reports[1:]):
+        assert report["errors"] == []
+        assert len(report["seen"]) >= 3 and report["seen"][-1]["n"] == 26
+        for poll in report["seen"]:
+            k = poll["n"] - 1
+            assert poll["complete"] and poll["times"] == final.time.values[: k + 1].tolist()
+            assert poll["rho_last_sum"] == float(final.rho[k].sum())
+    assert not list(out.glob(".*.writing"))

@@ -28,7 +28,8 @@ try:
     code = 0
 except SystemExit as exc:
     code = exc.code
-allowed = {"spraysolver", "spraysolver.analysis", "spraysolver.analysis.plot_fields"}
+allowed = {"spraysolver", "spraysolver.analysis", "spraysolver.analysis.outputs",
+           "spraysolver.analysis.plot_fields"}
 leaked = [m for m in sys.modules if m.startswith("spraysolver") and m not in allowed]
 assert not leaked, leaked
 sys.exit(code)

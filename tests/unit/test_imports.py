@@ -17,7 +17,9 @@ Layers, lowest first; a module may import from its own layer or a lower one only
 4. ``spray`` (parcels, injection and the droplet models; they read the gas state).
 5. ``coupling`` (gas <-> parcels).
 6. ``case`` (schema < errors < rules < load < build, docs).
-7. ``output``, ``checkpoint``, ``dirlock``, ``outdir`` (files of a run).
+7. ``output``, ``checkpoint``, ``dirlock``, ``outdir`` (files of a run), and
+   ``analysis.outputs``, the names of the files of a set, which the writer takes from the
+   readers' side (it imports nothing of the package).
 8. ``simulation`` (the state and the step).
 9. ``run`` (the run loop and its handlers).
 10. ``campaign``, ``analysis``, ``baselines``, ``bench``, ``example`` (the shipped cases).
@@ -52,7 +54,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("spray",),
     ("coupling",),
     ("case",),
-    ("output", "checkpoint", "dirlock", "outdir"),
+    ("output", "checkpoint", "dirlock", "outdir", "analysis.outputs"),
     ("simulation",),
     ("run",),
     ("campaign", "analysis", "baselines", "bench", "example"),
