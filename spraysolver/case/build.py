@@ -119,7 +119,9 @@ def build_boundaries(boundary: schema.Boundary, mixture: Mixture) -> dict[str, B
     return sides
 
 
-def initialise(gas: Gas, init: schema.Uniform | schema.Riemann | schema.DensityWave) -> None:
+def initialise(
+    gas: Gas, init: schema.Uniform | schema.Riemann | schema.DensityWave | schema.Sinusoid
+) -> None:
     """Set the gas state to the case's ``[initial]`` condition."""
     U, grid, mix = gas.U, gas.grid, gas.mixture
     if isinstance(init, schema.Uniform):
@@ -130,6 +132,10 @@ def initialise(gas: Gas, init: schema.Uniform | schema.Riemann | schema.DensityW
     elif isinstance(init, schema.DensityWave):
         state = primitive_state(init, mix)
         initial.density_wave(U, grid, mix, state, init.amplitude, tuple(init.wavenumber))
+    elif isinstance(init, schema.Sinusoid):
+        state = primitive_state(init, mix)
+        wavenumber = tuple(init.wavenumber)
+        initial.sinusoid(U, grid, mix, state, init.variable, init.amplitude, wavenumber)
 
 
 def build_fuel(spray: schema.SprayTable) -> Fuel:

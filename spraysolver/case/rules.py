@@ -26,6 +26,7 @@ from spraysolver.case.schema import (
     ParcelsTable,
     Riemann,
     Side,
+    Sinusoid,
     State,
     chosen_params,
     owners,
@@ -65,6 +66,8 @@ RULES = (
     "Every initial state gives exactly one of `p` and `T`.",
     'A `riemann` `position` lies strictly inside the domain along `axis`; `axis = "y"` needs 2D.',
     "A `density-wave` has one `wavenumber` per dimension and periodic boundaries.",
+    "A `sinusoid` has one `wavenumber` per dimension, not all zero; its `T` stays above 0 K"
+    " and its `Y_vapor` in [0, 1].",
     "Each species needs `cp` > R = R_universal / `molar_mass` (so that gamma > 1).",
     "`[parcels]`, `[coupling]`, `time.parcel_cfl`, `time.lifetime_fraction` and"
     " `output.parcels` need a `[spray]` table, which needs at least one cloud or injector.",
@@ -219,6 +222,30 @@ def _check_boundaries(case: Case) -> None:
                 raise ConfigError("", f"{key}.{extra}", 'only allowed when type = "inflow"')
 
 
+def _check_sinusoid(init: Sinusoid, dim: int) -> None:
+    """One wavenumber per dimension, not all zero; the perturbed state stays physical."""
+    if len(init.wavenumber) != dim or not any(init.wavenumber):
+        raise ConfigError(
+            "", "initial.wavenumber", f"needs {dim} integer(s), not all zero, when mesh.dim = {dim}"
+        )
+    if init.variable == "v" and dim == 1:
+        raise ConfigError("", "initial.variable", '"v" is only allowed when mesh.dim = 2')
+    a = abs(init.amplitude)
+    if init.variable == "T" and init.T is not None and not init.T - a > 0.0:
+        raise ConfigError(
+            "", "initial.amplitude", f"must be below T = {init.T} K (got {init.amplitude})"
+        )
+    if init.variable == "T" and init.T is None:
+        raise ConfigError("", "initial.T", 'required for variable = "T" (give T, not p)')
+    if init.variable == "Y_vapor" and not 0.0 <= init.Y_vapor - a <= init.Y_vapor + a <= 1.0:
+        raise ConfigError(
+            "",
+            "initial.amplitude",
+            f"Y_vapor +- amplitude must stay in [0, 1] (Y_vapor = {init.Y_vapor}, "
+            f"amplitude = {init.amplitude})",
+        )
+
+
 def _check_initial(case: Case) -> None:
     init = case.initial
     dim = case.mesh.dim
@@ -247,6 +274,8 @@ def _check_initial(case: Case) -> None:
                 raise ConfigError(
                     "", f"boundary.{name}", 'must be "periodic" for a density-wave initial state'
                 )
+    if isinstance(init, Sinusoid):
+        _check_sinusoid(init, dim)
     for species, key in ((case.gas.carrier, "gas.carrier"), (case.gas.vapor, "gas.vapor")):
         R = R_UNIVERSAL / species.molar_mass
         if not species.cp > R:

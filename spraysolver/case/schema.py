@@ -541,7 +541,31 @@ class DensityWave(State):
     )
 
 
-Initial = Annotated[Uniform | Riemann | DensityWave, Field(discriminator="type")]
+class Sinusoid(State):
+    """``[initial] type = "sinusoid"``: the base state with one variable perturbed by a sine.
+
+    ``q(x, y) = q0 + amplitude sin(2 pi (kx (x - x0)/Lx + ky (y - y0)/Ly))`` for ``q`` one
+    of ``u``, ``v``, ``T``, ``Y_vapor``, at the uniform pressure of the base state (a
+    perturbed ``T`` or ``Y_vapor`` sets the density through ``p = rho R(Y) T``). With
+    ``gas.transport = "laminar"`` and periodic sides these are the shear wave, heat
+    conduction and vapour diffusion problems of ``docs/validation.md``: their amplitudes
+    decay like ``exp(-nu k^2 t)``, about ``exp(-kappa k^2 t / (rho cp))`` and
+    ``exp(-D k^2 t)``.
+    """
+
+    type: Literal["sinusoid"] = Field(description="kind of initial condition")
+    variable: Literal["u", "v", "T", "Y_vapor"] = Field(
+        description="the perturbed variable (v only in 2D; T needs the base state's T)"
+    )
+    amplitude: Finite = Field(
+        description="amplitude of the sine, in the variable's units (m s-1, K or 1)"
+    )
+    wavenumber: Annotated[list[Int64], Field(min_length=1, max_length=2)] = Field(
+        description="periods across the domain, [kx] or [kx, ky] (1), not all zero"
+    )
+
+
+Initial = Annotated[Uniform | Riemann | DensityWave | Sinusoid, Field(discriminator="type")]
 
 
 class Side(Strict):
