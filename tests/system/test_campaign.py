@@ -257,6 +257,25 @@ def test_campaign_nc_layout_and_metrics(tmp_path):
     )
 
 
+def test_a_campaign_of_runs_split_into_files_gathers_every_output(tmp_path):
+    """One output per file (fields.nc, fields_000001.nc, fields_000002.nc in every run):
+    the metrics, which read the last output and whole time series, are those of the runs
+    in one file, bit for bit; reading fields.nc alone would give other numbers."""
+    (tmp_path / "one").mkdir(), (tmp_path / "split").mkdir()
+    run(write(tmp_path / "one"), tmp_path / "one" / "out")
+    split = edit(('"output.interval" = 5e-5 }', '"output.interval" = 5e-5, '
+                  '"output.records_per_file" = 1 }'))  # fmt: skip
+    run(write(tmp_path / "split", split), tmp_path / "split" / "out")
+    files = sorted(p.name for p in (tmp_path / "split" / "out").rglob("nx32/seed1/fields*.nc"))
+    assert files == ["fields.nc", "fields.nc", "fields_000001.nc", "fields_000001.nc",
+                     "fields_000002.nc", "fields_000002.nc"]  # fmt: skip
+    a = _data(tmp_path / "one" / "out" / "campaign.nc")
+    b = _data(tmp_path / "split" / "out" / "campaign.nc")
+    for name in ("Yv_L1", "liquid_series", "completed", "n_parcels_target"):
+        xr.testing.assert_equal(a[name], b[name])
+    assert (b["completed"] == 1).all()
+
+
 def test_failing_run_is_recorded_and_the_rest_completes(tmp_path, capsys):
     text = edit(
         (
