@@ -6,9 +6,10 @@ Writes ``--outputs`` records of ``--fields`` float64 fields on an ``nx x nx`` me
 time series) with ``FieldWriter`` as a run does: every output is written to a private copy
 of the file it goes into and renamed over it, and a file takes records while they fit in
 ``output.SET_BYTES`` (64 MiB), the next file of the set then starting. It prints the wall
-time of the 10th, 100th, 1000th ... output, and the mean over the outputs of one file
+time of the 10th, 20th, 50th, 100th ... output, the mean over the outputs of one file
 ending there (the cost of one output depends on how full its file is: the copy grows from
-nothing to ``SET_BYTES``), and the ratio of the last to the first.
+nothing to ``SET_BYTES``) and the total time of the outputs up to there, and the ratio of
+the last to the first.
 
 ``--single N`` also writes the first N outputs into one file that is never split (the
 scheme before the files were bounded, in which every output copied every output before
@@ -57,8 +58,9 @@ def publish(path: Path, x: np.ndarray, fields: list[str], outputs: int) -> tuple
 
 
 def marks(outputs: int) -> list[int]:
-    """10, 100, 1000, ... up to ``outputs``."""
-    return [10**k for k in range(1, int(math.log10(outputs)) + 1)]
+    """10, 20, 50, 100, 200, 500, 1000, ... up to ``outputs``."""
+    steps = [m * 10**k for k in range(1, int(math.log10(outputs)) + 1) for m in (1, 2, 5)]
+    return [n for n in steps if n <= outputs]
 
 
 def report(seconds: list[float], per_file: int, label: str) -> None:
@@ -69,7 +71,8 @@ def report(seconds: list[float], per_file: int, label: str) -> None:
         rows.append((n, seconds[n - 1], sum(span) / len(span)))
         print(
             f"{label}: output {n}: {1e3 * seconds[n - 1]:.1f} ms; mean of the {len(span)} "
-            f"outputs to it {1e3 * rows[-1][2]:.1f} ms"
+            f"outputs to it {1e3 * rows[-1][2]:.1f} ms; the first {n} outputs "
+            f"{sum(seconds[:n]):.2f} s"
         )
     if len(rows) > 1:
         first, last = rows[0], rows[-1]
