@@ -26,9 +26,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from spraysolver.analysis.convergence import level_interval, order_interval
+from spraysolver.analysis.outputs import open_fields
 from spraysolver.campaign import metrics
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
@@ -89,7 +89,7 @@ def final_fields(level: Path, field: str, seeds: int) -> np.ndarray:
     """The last output of ``field`` of seeds 1..``seeds`` of one level (seeds x cells)."""
     rows = []
     for seed in range(1, seeds + 1):
-        with xr.open_dataset(level / f"seed{seed}" / "fields.nc") as ds:
+        with open_fields(level / f"seed{seed}") as ds:  # fields.nc and any files after it
             rows.append(metrics.field_at(ds, field, None))
     return np.array(rows)
 

@@ -62,6 +62,8 @@ import xarray as xr
 from scipy import stats
 from scipy.optimize import nnls
 
+from spraysolver.analysis.cf import cf_dataset
+
 GCI_SAFETY = 1.25
 """Roache's safety factor for a three-grid study."""
 CONFIDENCE = 0.95
@@ -542,7 +544,7 @@ def report(
     conv = analyse(ds, q)
     out = Path(directory)
     nc, csv_path = out / "convergence.nc", out / "convergence.csv"
-    conv.to_netcdf(nc)
+    cf_dataset(conv, "spraysolver campaign report").to_netcdf(nc)
     write_csv(conv, csv_path)
     return table(conv, half_width), [nc, csv_path, *plot(conv, out)]
 

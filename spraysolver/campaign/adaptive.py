@@ -33,16 +33,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
+from spraysolver.analysis.outputs import open_fields
 from spraysolver.campaign import metrics, spread
 from spraysolver.campaign.jobs import Decided, Job, JobResult
 from spraysolver.campaign.schema import ADAPTIVE, Campaign, ParcelRule
 from spraysolver.case.schema import Case
-from spraysolver.output import FIELDS_FILE
 
 DONE = ("completed", "skipped")
 """Statuses of a run whose files a decision may use."""
@@ -122,7 +120,7 @@ def level_spread(rule: ParcelRule, campaign: Campaign, jobs: list[Job]) -> tuple
     metric = next(m for m in campaign.metric if m.name == rule.metric)
     samples = []
     for job in jobs:
-        with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+        with open_fields(job.out_dir) as ds:  # fields.nc and the files continuing it
             if metric.field is not None:
                 samples.append(metrics.field_at(ds, metric.field, metric.time))
             else:

@@ -32,13 +32,15 @@ import numpy as np
 import xarray as xr
 
 from spraysolver import __version__
+from spraysolver.analysis.cf import cf_dataset
+from spraysolver.analysis.outputs import open_fields
 from spraysolver.campaign import metrics
 from spraysolver.campaign.jobs import CAMPAIGN_NC, Job, unverified
 from spraysolver.campaign.schema import ADAPTIVE, Campaign, Metric, ParcelRule, seed_list
 from spraysolver.case.errors import toml_value
 from spraysolver.case.load import load_case
 from spraysolver.case.schema import Case
-from spraysolver.output import FIELDS_FILE, RUN_FILE
+from spraysolver.output import RUN_FILE
 
 
 def _extract(ds: xr.Dataset, metric: Metric) -> tuple[np.ndarray, np.ndarray | None]:
@@ -108,7 +110,7 @@ def write_campaign_nc(
     }
     path = out / CAMPAIGN_NC
     tmp = path.with_suffix(".nc.tmp")
-    ds.to_netcdf(tmp, format="NETCDF4")
+    cf_dataset(ds, "spraysolver campaign run").to_netcdf(tmp, format="NETCDF4")
     os.replace(tmp, path)
     return path
 
@@ -159,7 +161,7 @@ class _Table:
             self.completed[r, lv, s] = 1
             self.steps[r, lv, s] = record["steps"]
             self.n_end[r, lv, s] = record.get("n_parcels", -1)
-            with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+            with open_fields(job.out_dir) as ds:  # fields.nc and the files continuing it
                 self.exponent_b[r] = ds.attrs["parcel_exponent_b"]
                 self.n_target[r, lv] = ds.attrs["n_parcels_target"]
                 for metric in self.campaign.metric:
@@ -350,7 +352,7 @@ def _reference(
     times: dict[str, np.ndarray | None] = {}
     units: dict[str, str] = {}
     for job in ref_jobs:
-        with xr.open_dataset(Path(job.out_dir) / FIELDS_FILE) as ds:
+        with open_fields(job.out_dir) as ds:  # fields.nc and the files continuing it
             for metric in campaign.metric:
                 v, t = _extract(ds, metric)
                 values[metric.name].append(v)

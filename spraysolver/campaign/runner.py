@@ -25,7 +25,7 @@ from pathlib import Path
 from spraysolver import startup
 from spraysolver.campaign import cost
 from spraysolver.campaign.jobs import Job, JobResult, jobs_of, unverified
-from spraysolver.campaign.schedule import Planned, Schedule, duration
+from spraysolver.campaign.schedule import Planned, Schedule
 from spraysolver.campaign.schema import Campaign
 from spraysolver.campaign.workers import bound_workers
 from spraysolver.case.errors import BadInput, toml_value
@@ -33,7 +33,8 @@ from spraysolver.case.load import load_case
 from spraysolver.case.rules import output_bytes
 from spraysolver.dirlock import DirectoryLock
 from spraysolver.outdir import check_disk as check_disk_space
-from spraysolver.output import OUTPUT_FILES, write_run_json
+from spraysolver.output import run_files, write_run_json
+from spraysolver.run.display import duration
 
 
 def run_job(job: Job, threads: int | None = None) -> JobResult:
@@ -57,9 +58,8 @@ def run_job(job: Job, threads: int | None = None) -> JobResult:
             set_threads(threads)
         out.mkdir(parents=True, exist_ok=True)
         with DirectoryLock(out, "campaign run"):
-            for name in OUTPUT_FILES:
-                if (out / name).is_file():
-                    (out / name).unlink()
+            for name in run_files(out):
+                (out / name).unlink()
             case = load_case(job.case_dir, list(job.overrides))
             run_simulation(Simulation(case), out, case_dir=Path(job.case_dir))
     except (Interrupted, startup.StartupSignal) as stop:  # the latter before its first step
@@ -521,21 +521,22 @@ def check_disk(jobs: list[Job], out: Path, workers: int = 1) -> None:
 
 class Progress:
     """A tqdm bar on an interactive terminal, else one line per finished run on stdout;
-    both show the runs done of the total and the estimated time left."""
+    both show the runs done of the ``total`` (from the start) and the estimated time left."""
 
-    def __init__(self, stream=None) -> None:
+    def __init__(self, total: int, stream=None) -> None:
         self.stream = stream or sys.stdout
         self.bar = None
         if sys.stderr.isatty():
             from tqdm import tqdm
 
-            self.bar = tqdm(unit="run", desc="campaign")
+            self.bar = tqdm(total=total, unit="run", desc="campaign")
+        else:
+            print(f"campaign: {total} runs", file=self.stream, flush=True)
 
     def __call__(self, result: JobResult, done: int, total: int, left: float | None) -> None:
         """Show one finished (or skipped) run, and the estimated time ``left`` (s)."""
         eta = "" if left is None or done == total else f"about {duration(left)} left"
         if self.bar is not None:
-            self.bar.total = total
             self.bar.set_postfix_str(eta, refresh=False)
             self.bar.update(1)
             if result.status == "failed":
