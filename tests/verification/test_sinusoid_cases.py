@@ -1,6 +1,7 @@
 """The ``sinusoid`` initial state of the case schema sets up the laminar checks of
-``docs/validation.md`` from a case file alone: a case file is written, run through the CLI
-and its ``fields.nc`` read, as a user would, and the Fourier amplitude of the mode ``k`` at
+``docs/validation.md`` from a case file alone: the shipped cases ``cases/shear-wave-2d``,
+``cases/vapour-diffusion-1d`` and ``cases/heat-conduction-1d`` are run through the CLI and
+their ``fields.nc`` read, as a user would, and the Fourier amplitude of the mode ``k`` at
 the end is compared with the exact decay of the linearised equations at the base state:
 
 * shear wave ``v = v0 + A sin(kx)`` (2D strip): ``exp(-nu k^2 t)``, ``nu = mu / rho``;
@@ -18,11 +19,11 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-import tomli_w
 import xarray as xr
 
 from spraysolver.gas.thermo import Mixture
@@ -38,30 +39,25 @@ K = 2.0 * math.pi / L
 T0, P0, NX = 300.0, 1e5, 32
 
 
-def run_case(tmp_path: Path, dim: int, initial: dict, end: float) -> xr.Dataset:
-    """Write ``case.toml`` with this ``[initial]`` table, run it, return its fields."""
-    mesh = {"dim": 1, "nx": NX, "x": [0.0, L]}
-    boundary = {"x_low": "periodic", "x_high": "periodic"}
-    if dim == 2:  # a strip two cells high
-        mesh.update(dim=2, ny=2, y=[0.0, 2 * L / NX])
-        boundary.update(y_low="periodic", y_high="periodic")
-    case = {
-        "description": "sinusoid",
-        "mesh": mesh,
-        "time": {"end": end},
-        "gas": {"transport": "laminar"},
-        "initial": {"type": "sinusoid", **initial},
-        "boundary": boundary,
-        "output": {"interval": end},
-    }
-    (tmp_path / "case").mkdir()
-    (tmp_path / "case" / "case.toml").write_text(tomli_w.dumps(case))
+def run_case(tmp_path: Path, name: str) -> tuple[dict, xr.Dataset]:
+    """Run the shipped case ``name``; its table and its fields."""
+    from helpers import CASES
+
+    case = tomllib.loads((CASES / name / "case.toml").read_text(encoding="utf-8"))
+    assert case["mesh"]["nx"] == NX and case["mesh"]["x"] == [0.0, L]
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "spraysolver", "run", str(tmp_path / "case")]
+    command = [sys.executable, "-m", "spraysolver", "run", str(CASES / name)]
     done = subprocess.run([*command, "--out", str(out), "--quiet"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     with xr.open_dataset(out / "fields.nc") as ds:
-        return ds.load()
+        return case, ds.load()
+
+
+def check_base(case: dict, rho0: float, end: float) -> None:
+    """The shipped case is the base state and the 0.2 decay times the test's physics says:
+    its literals were written from these formulas (to the 17 digits of a double)."""
+    assert case["initial"]["rho"] == pytest.approx(rho0, rel=1e-15)
+    assert case["time"]["end"] == pytest.approx(end, rel=1e-15)
 
 
 def amplitude(values: np.ndarray, x: np.ndarray) -> float:
@@ -83,9 +79,8 @@ def test_a_shear_wave_case_decays_like_exp_minus_nu_k2_t(tmp_path):
     rho0 = P0 / (MIX.R_c * T0)
     nu = film_properties(T0, 0.0, FUEL.params, CARRIER.params)[0] / rho0
     end = 0.2 / (nu * K * K)
-    initial = {"rho": rho0, "T": T0, "v": 3.0, "variable": "v", "amplitude": 1.0,
-               "wavenumber": [1, 0]}  # fmt: skip
-    ds = run_case(tmp_path, 2, initial, end)
+    case, ds = run_case(tmp_path, "shear-wave-2d")
+    check_base(case, rho0, end)
     x = ds.x.values
     v = ds.v.values[:, 0, :] - 3.0
     assert amplitude(v[0], x) == pytest.approx(1.0, rel=1e-12)  # exact cell averages
@@ -99,9 +94,9 @@ def test_a_vapour_diffusion_case_decays_like_exp_minus_d_k2_t(tmp_path):
     rho0 = P0 / (MIX.gas_constant(Y0) * T0)
     D = film_properties(T0, Y0, FUEL.params, CARRIER.params)[4] / rho0
     end = 0.2 / (D * K * K)
-    initial = {"rho": rho0, "T": T0, "Y_vapor": Y0, "variable": "Y_vapor", "amplitude": eps,
-               "wavenumber": [1]}  # fmt: skip
-    ds = run_case(tmp_path, 1, initial, end)
+    case, ds = run_case(tmp_path, "vapour-diffusion-1d")
+    check_base(case, rho0, end)
+    assert case["initial"]["amplitude"] == eps and case["initial"]["Y_vapor"] == Y0
     x = ds.x.values
     Y = ds.Y_vapor.values - Y0
     assert amplitude(Y[0], x) / eps == pytest.approx(1.0, rel=1e-9)
@@ -121,8 +116,9 @@ def test_a_conduction_case_decays_at_the_isobaric_rate(tmp_path):
     cp = MIX.cv_c + MIX.R_c
     rate = kappa * K * K / (rho0 * cp)
     end = 0.2 / rate
-    initial = {"rho": rho0, "T": T0, "variable": "T", "amplitude": eps, "wavenumber": [1]}
-    ds = run_case(tmp_path, 1, initial, end)
+    case, ds = run_case(tmp_path, "heat-conduction-1d")
+    check_base(case, rho0, end)
+    assert case["initial"]["amplitude"] == eps
     x = ds.x.values
     T = ds.T.values - T0
     assert amplitude(T[0], x) / eps == pytest.approx(1.0, rel=1e-9)
