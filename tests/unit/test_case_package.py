@@ -100,9 +100,10 @@ def test_one_parcel_rule_for_cases_and_campaigns():
     for model in (ParcelRule, Reference):
         for key in ("rule", "exponent", "order", "n_ref", "nx_ref", "sampling"):
             assert issubclass(model, schema.ParcelsTable)
-            assert allowed(model.model_fields[key]) == allowed(
-                schema.ParcelsTable.model_fields[key]
-            )
+            expected = allowed(schema.ParcelsTable.model_fields[key])
+            if model is ParcelRule and key == "rule":  # a campaign's rule may also adapt
+                expected = expected.replace(' or "target-order"', ', "target-order" or "adaptive"')
+            assert allowed(model.model_fields[key]) == expected
     assert allowed(schema.ParcelsTable.model_fields["nx_ref"]) == "an integer >= 1 and <= 2^63 - 1"
     assert _refusal(parcels={"rule": "power"}) == (
         'case.toml: parcels.exponent: required when parcels.rule = "power"'
