@@ -113,10 +113,18 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
     transport_code = TRANSPORT.code(transport)
 
     @kernel
-    def advance_stage(W, U, U0, S, a, b, dt, g, thermo, fuel, carrier, first, end):
+    def advance_stage(W, U, U0, S, a, b, dt, wdt, xb, yb, g, thermo, fuel, carrier, first, end):
         """One SSP-RK stage on the interior cell rows ``first:end``:
         ``U <- a U0 + b (U + dt L(U))``, with
         ``L = S - (F_{i+1/2} - F_{i-1/2})/dx - (G_{j+1/2} - G_{j-1/2})/dy``.
+
+        The fluxes this stage applies at the boundary faces are accumulated as
+        ``xb[k, j, side] += wdt F_k`` (x faces of interior row ``j``, side 0 low, 1 high)
+        and ``yb[k, side, i] += wdt G_k`` (y faces of interior column ``i``; untouched in
+        1D), with ``wdt`` the stage's weight in the step times ``dt``
+        (``Gas.stage_weights``): summed over a step's stages they are the time integral of
+        the boundary flux that the step's update applied, per unit face area. Each band
+        writes only its own rows, the first band the low y faces and the last the high.
 
         ``W`` holds the primitives of ``U`` with filled ghost cells (``U`` itself is only
         read at the cell being updated, so updating in place is safe). ``g`` is the grid
@@ -142,11 +150,19 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
                     W, 1, gy + r, gx, nx, thermo, bufs[1 + r % 2], limiter, flux_code,
                     transport_code, y_lam,
                 )  # fmt: skip
+                if r == 0 or r == g.ny:  # a boundary row of y faces
+                    side = 0 if r == 0 else 1
+                    for k in range(5):
+                        for c in range(nx):
+                            yb[k, side, c] += wdt * bufs[1 + r % 2, k, c]
             jc = r - dj  # the cell row whose faces are all known now
             if jc < first:
                 continue
             j = gy + jc
             _face_row(W, 0, j, gx, nx + 1, thermo, xf, limiter, flux_code, transport_code, x_lam)
+            for k in range(5):
+                xb[k, jc, 0] += wdt * xf[k, 0]
+                xb[k, jc, 1] += wdt * xf[k, nx]
             y_lo, y_hi = bufs[1 + (r - 1) % 2], bufs[1 + r % 2]
             for k in range(5):
                 x_flux, y_low, y_high = xf[k], y_lo[k], y_hi[k]

@@ -6,7 +6,7 @@ import numpy as np
 
 from spraysolver.gas.boundaries import BoundaryCondition, fill_ghosts
 from spraysolver.gas.finite_volume import copy_state, max_signal_rate, stage_kernel
-from spraysolver.gas.models import INTEGRATOR
+from spraysolver.gas.models import INTEGRATOR, SIDE_PERIODIC
 from spraysolver.gas.thermo import NVAR, Mixture, conservative_to_primitive
 from spraysolver.gas.transport import max_diffusive_rate
 from spraysolver.grid import Grid
@@ -20,6 +20,18 @@ BANDS_PER_THREAD = 4
 """Bands of rows per thread in a stage (``threads.run_pieces``): a thread slowed down by
 another process hands its remaining bands to the others. Each band computes one row of y
 faces twice (8 bands on 512 rows: 0.7 % more faces)."""
+
+
+def stage_weights(stages: tuple[tuple[float, float], ...]) -> tuple[float, ...]:
+    """The weight of each stage's right-hand side in a step of the Shu-Osher stages
+    ``U_s = a_s U_0 + b_s (U_{s-1} + dt L_{s-1})`` (``a_s + b_s = 1``):
+    ``U_end - U_0 = dt sum_s w_s L_s`` with ``w_s = prod_{q >= s} b_q`` ((1/2, 1/2) for
+    SSP-RK2, (1/6, 1/6, 2/3) for SSP-RK3)."""
+    weights, product = [], 1.0
+    for _, b in reversed(stages):
+        product *= b
+        weights.append(product)
+    return tuple(reversed(weights))
 
 
 class Gas:
@@ -58,6 +70,13 @@ class Gas:
         self._fuel = np.zeros(1) if fuel is None else np.asarray(fuel, dtype=float)
         self._carrier = np.zeros(1) if carrier is None else np.asarray(carrier, dtype=float)
         self.stages = INTEGRATOR[integrator].data
+        self.stage_weights = stage_weights(self.stages)
+        self.x_faces = np.zeros((NVAR, grid.ny, 2))
+        """Time integrals (s m-2 in the flux's units: kg m-2, kg m-1 s-1, J m-2) of the flux
+        the update applied through each boundary x face, ``[variable, row, low/high]``
+        (``finite_volume.stage_kernel``)."""
+        self.y_faces = np.zeros((NVAR, 2, grid.nx))
+        """The same for the boundary y faces, ``[variable, low/high, column]`` (zero in 1D)."""
         self.thermo = mixture.params
         self.U = grid.field(NVAR)
         self.W = grid.field(NVAR)
@@ -98,12 +117,13 @@ class Gas:
         """Advance ``U`` by ``dt`` seconds with the SSP Runge-Kutta scheme."""
         with threads_for(self._pieces):
             run_pieces(copy_state, self.U.shape[0] * self.U.shape[1], self.U, self._U0)
-            for a, b in self.stages:
-                self.run_stage(self.update_primitives(), a, b, dt)
+            for (a, b), weight in zip(self.stages, self.stage_weights, strict=True):
+                self.run_stage(self.update_primitives(), a, b, dt, weight)
 
-    def run_stage(self, W: np.ndarray, a: float, b: float, dt: float) -> None:
+    def run_stage(self, W: np.ndarray, a: float, b: float, dt: float, weight: float) -> None:
         """One Runge-Kutta stage ``U <- a U0 + b (U + dt L(U))`` from the primitives ``W``
-        of ``U``, the rows shared among the threads."""
+        of ``U``, the rows shared among the threads; the boundary fluxes it applies are
+        added, times ``weight dt``, to ``x_faces`` and ``y_faces``."""
         run_pieces(
             self._stage,
             self.grid.ny,
@@ -114,6 +134,9 @@ class Gas:
             a,
             b,
             dt,
+            weight * dt,
+            self.x_faces,
+            self.y_faces,
             self._geometry,
             self.thermo,
             self._fuel,
@@ -124,6 +147,30 @@ class Gas:
     def interior(self, array: np.ndarray) -> np.ndarray:
         """View of the interior cells of a ghosted ``(nvar, rows, cols)`` array."""
         return array[(slice(None), *self.grid.interior)]
+
+    def boundary_inflow(self) -> np.ndarray:
+        """Net inflow of the five conservative variables through the non-periodic sides
+        since the start (kg, kg m s-1, J, kg; per m2 / per m of depth like ``totals``):
+
+            B_k = sum over boundary faces of  A_f n_f int F_k dt
+
+        with ``A_f`` the face area (``V / dx`` for x faces, ``V / dy`` for y faces), ``n_f``
+        = +1 at a low side and -1 at a high side, and ``int F_k dt`` the accumulated
+        ``x_faces``/``y_faces``. This is the flux the finite-volume update applied, so
+        ``totals() - totals at t = 0 = B + int source V dt`` to round-off. Wall faces count
+        too: there the mass, vapour and energy fluxes vanish and the momentum flux is the
+        wall pressure impulse. Periodic sides are left out (what leaves one enters the
+        opposite one)."""
+        g = self.grid
+        out = np.zeros(NVAR)
+        sides = (("x_low", self.x_faces[:, :, 0], 1.0), ("x_high", self.x_faces[:, :, 1], -1.0))
+        if g.dim == 2:
+            sides += (("y_low", self.y_faces[:, 0], 1.0), ("y_high", self.y_faces[:, 1], -1.0))
+        for side, integral, sign in sides:
+            if self.boundaries[side].code != SIDE_PERIODIC:
+                area = g.cell_volume / (g.dx if side[0] == "x" else g.dy)
+                out += sign * area * integral.sum(axis=1)
+        return out
 
     def totals(self) -> np.ndarray:
         """Domain integrals of the five conservative variables (kg, kg m s-1, J, kg)."""
