@@ -308,9 +308,15 @@ class Parcels:
         :func:`boundary_codes`. Returns the outflow tally of this call (also accumulated in
         :attr:`outflow`).
         """
+        rho = self._rho(rho_l)
+        self.apply_sides(grid, sides)
+        return self.compact(rho)[1]
+
+    def apply_sides(self, grid: Grid, sides: dict[str, str] | np.ndarray) -> None:
+        """The side treatment of :meth:`apply_boundaries` without the compaction: parcels
+        that left through an outflow side are only marked ``OUTFLOW``."""
         codes = sides if isinstance(sides, np.ndarray) else boundary_codes(sides, grid.dim)
         bounds = np.array([grid.x0, grid.x1, grid.y0, grid.y1])
-        rho = self._rho(rho_l)
         run_pieces(
             _boundaries,
             self.n,
@@ -323,9 +329,17 @@ class Parcels:
             codes,
             grid.dim,
         )
-        return self.compact(rho)[1]
 
     # ------------------------------------------------------------------ cells
+    def outside(self, grid: Grid) -> np.ndarray:
+        """Indices of the parcels not strictly inside the box (those :meth:`apply_sides`
+        may change; ``STUCK`` parcels on a wall among them)."""
+        x, y = self.x, self.y
+        out = (x <= grid.x0) | (x >= grid.x1)
+        if grid.dim == 2:
+            out |= (y <= grid.y0) | (y >= grid.y1)
+        return np.flatnonzero(out)
+
     def locate(self, grid: Grid) -> np.ndarray:
         """Set and return ``cell = iy * nx + ix`` (indices clamped into the mesh)."""
         run_pieces(

@@ -22,6 +22,7 @@ from spraysolver.spray.injectors import Injector
 from spraysolver.spray.models import droplet_parameters
 from spraysolver.spray.parcels import (
     FLOAT_FIELDS,
+    OUTFLOW,
     ParcelBatch,
     Parcels,
     Tally,
@@ -117,6 +118,13 @@ class Spray:
         self.parcels = Parcels()
         self.injected = Tally()
         """Parcels, droplets, mass and momentum released by the injectors so far."""
+        self.injected_energy = 0.0
+        """Total energy ``sum count m e`` of the parcels released so far, as released (J)."""
+        self.outflow_energy = 0.0
+        """Total energy of the parcels carried out through outflow sides so far (J)."""
+        self.wall_change = np.zeros(3)
+        """Change of the liquid's x and y momentum (kg m s-1) and total energy (J) by the
+        reflect and stick sides so far (the impulse the walls gave the liquid)."""
 
     def add(self, batch: ParcelBatch) -> None:
         """Append a batch of parcels (an initial cloud, or injected parcels)."""
@@ -141,6 +149,9 @@ class Spray:
                 m = batch.count * droplet_mass(batch.d, rho)
                 sums = (np.sum(batch.count), np.sum(m), m @ batch.u, m @ batch.v, m @ batch.T)
                 self.injected.values += (n, *sums)
+                self.injected_energy += liquid_totals(
+                    batch.d, batch.T, batch.u, batch.v, batch.count, self.fuel_params
+                )[3]
                 delays.append(np.clip(batch.t_inject - t, 0.0, dt))
         delay = np.concatenate(delays) if delays else np.empty(0)
         return slice(start, self.parcels.n), delay
@@ -167,8 +178,29 @@ class Spray:
     def apply_boundaries(self, grid: Grid) -> None:
         """Wrap, reflect, stick or remove parcels that left the box, tallying the outflow,
         and drop fully evaporated parcels (their mass is already in the gas): one
-        compaction pass (``Parcels.compact``) removes both."""
-        self.parcels.apply_boundaries(grid, self.sides, self.densities())
+        compaction pass (``Parcels.compact``) removes both.
+
+        Only parcels not strictly inside the box can change (``Parcels.outside``); their
+        liquid totals (``liquid_totals``) before and after the side treatment give
+        ``wall_change`` (an outflow parcel keeps its velocity: it adds nothing there) and
+        those marked ``OUTFLOW`` give ``outflow_energy``."""
+        p = self.parcels
+        rho = self.densities()
+        near = p.outside(grid)
+        before = self._totals_of(near)
+        p.apply_sides(grid, self.sides)
+        self.wall_change += (self._totals_of(near) - before)[1:]
+        self.outflow_energy += self._totals_of(near[p.status[near] == OUTFLOW])[3]
+        p.compact(rho)
+
+    def _totals_of(self, index: np.ndarray) -> np.ndarray:
+        """``liquid_totals`` of the parcels ``index``, as an array."""
+        p = self.parcels
+        return np.array(
+            liquid_totals(
+                p.d[index], p.T[index], p.u[index], p.v[index], p.count[index], self.fuel_params
+            )
+        )
 
     def masses(self) -> np.ndarray:
         """Liquid mass of every parcel (kg, per unit depth / area)."""
