@@ -47,9 +47,9 @@ import numpy as np
 from spraysolver import signing
 from spraysolver.output import CHECKPOINT_FILE
 
-FORMAT = 3
+FORMAT = 4
 """Version of the checkpoint layout; a different version is refused (1 was a pickle, 2 was
-not signed)."""
+not signed, 3 had no budget integrals: boundary fluxes, injected and outflow energy)."""
 
 DIGEST_KEY = "sha256"
 SIGNER_KEY = "signed_by"
@@ -215,7 +215,10 @@ def spray_state(spray: Any) -> dict[str, np.ndarray]:
     out: dict[str, Any] = {"parcels/n": p.n, "parcels/capacity": p.capacity,
                            "parcels/cell": p.cell, "parcels/status": p.status,
                            "parcels/outflow": p.outflow.values, "parcels/removed": p.removed.values,
-                           "injected": spray.injected.values}  # fmt: skip
+                           "injected": spray.injected.values,
+                           "injected_energy": spray.injected_energy,
+                           "outflow_energy": spray.outflow_energy,
+                           "wall_change": spray.wall_change}  # fmt: skip
     for name, buf in p._buf.items():
         out[f"parcels/{name}"] = buf[: p.n]
     for k, injector in enumerate(spray.injectors):
@@ -247,6 +250,9 @@ def restore_spray(spray: Any, state: dict[str, np.ndarray]) -> None:
     p.outflow.values[:] = check_shape(state, "spray/parcels/outflow", p.outflow.values.shape)
     p.removed.values[:] = check_shape(state, "spray/parcels/removed", p.removed.values.shape)
     spray.injected.values[:] = check_shape(state, "spray/injected", spray.injected.values.shape)
+    spray.injected_energy = float(check_shape(state, "spray/injected_energy", ()))
+    spray.outflow_energy = float(check_shape(state, "spray/outflow_energy", ()))
+    spray.wall_change[:] = check_shape(state, "spray/wall_change", spray.wall_change.shape)
     for k, injector in enumerate(spray.injectors):
         sampler, key = injector._sampler, f"spray/injector{k}"
         injector.released = int(check_shape(state, f"{key}/released", ()))

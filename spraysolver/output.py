@@ -73,6 +73,52 @@ SERIES_ATTRS = {
     "vapor_mass": ("kg {L}", "fuel vapour mass in the gas"),
     "injected_mass": ("kg {L}", "liquid mass released by the injectors so far"),
     "outflow_mass": ("kg {L}", "liquid mass carried out through open boundaries so far"),
+    "boundary_mass_in": ("kg {L}", "gas mass that entered through the non-periodic sides so far"),
+    "boundary_momentum_x_in": (
+        "kg m s-1 {L}",
+        "gas x momentum that entered through the non-periodic sides so far (with the "
+        "pressure impulse of the sides and walls)",
+    ),
+    "boundary_momentum_y_in": (
+        "kg m s-1 {L}",
+        "gas y momentum that entered through the non-periodic sides so far (with the "
+        "pressure impulse of the sides and walls)",
+    ),
+    "boundary_energy_in": (
+        "J {L}",
+        "gas total energy that entered through the non-periodic sides so far (with the work "
+        "of the pressure and transport fluxes)",
+    ),
+    "injected_momentum_x": ("kg m s-1 {L}", "liquid x momentum released by the injectors so far"),
+    "injected_momentum_y": ("kg m s-1 {L}", "liquid y momentum released by the injectors so far"),
+    "injected_energy": (
+        "J {L}",
+        "liquid total energy (enthalpy plus kinetic energy) released by the injectors so far",
+    ),
+    "outflow_momentum_x": (
+        "kg m s-1 {L}",
+        "liquid x momentum carried out through open boundaries so far",
+    ),
+    "outflow_momentum_y": (
+        "kg m s-1 {L}",
+        "liquid y momentum carried out through open boundaries so far",
+    ),
+    "outflow_energy": (
+        "J {L}",
+        "liquid total energy carried out through open boundaries so far",
+    ),
+    "liquid_wall_momentum_x": (
+        "kg m s-1 {L}",
+        "liquid x momentum given by the reflecting and sticking parcel walls so far",
+    ),
+    "liquid_wall_momentum_y": (
+        "kg m s-1 {L}",
+        "liquid y momentum given by the reflecting and sticking parcel walls so far",
+    ),
+    "liquid_wall_energy": (
+        "J {L}",
+        "liquid total energy given by the reflecting and sticking parcel walls so far",
+    ),
     "penetration": ("m", "distance from the first nozzle injector holding 95 % of the liquid mass"),
     "sauter_mean_diameter": (
         "m",

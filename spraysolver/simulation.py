@@ -193,6 +193,44 @@ class Simulation:
                 out["penetration"] = self.spray.penetration(nozzles[0])
             if self.spray.injectors:
                 out["sauter_mean_diameter"] = self.spray.sauter_mean_diameter()
+        out.update(self.budget_series())
+        return out
+
+    def budget_series(self) -> dict[str, float]:
+        """The time-integrated terms that close the domain totals of ``series``
+        (docs/theory.md, "Budgets"): for ``q`` the mass, x and y momentum and total energy,
+
+            q(t) - q(0) = injected_q - outflow_q + boundary_q_in + liquid_wall_q
+
+        to round-off. ``boundary_*_in`` (when a gas side is not periodic) is the gas flux
+        the finite-volume update applied through the boundary faces, integrated over the
+        Runge-Kutta stages with their weights (``Gas.boundary_inflow``; at a slip wall the
+        wall pressure impulse); ``injected_*`` what the injectors released, at release;
+        ``outflow_*`` the liquid carried out through outflow sides; ``liquid_wall_*`` the
+        change of the liquid by reflect and stick sides (``Spray.wall_change``)."""
+        out: dict[str, float] = {}
+        two_d = self.grid.dim == 2
+        if any(bc.kind != "periodic" for bc in self.gas.boundaries.values()):
+            inflow = self.gas.boundary_inflow()
+            out["boundary_mass_in"] = inflow[RHO]
+            out["boundary_momentum_x_in"] = inflow[MOM_X]
+            if two_d:
+                out["boundary_momentum_y_in"] = inflow[MOM_Y]
+            out["boundary_energy_in"] = inflow[ENERGY]
+        spray = self.spray
+        if spray is not None:
+            outflow = spray.parcels.outflow
+            terms = {
+                "injected": (spray.injected.momentum_x, spray.injected.momentum_y,
+                             spray.injected_energy),
+                "outflow": (outflow.momentum_x, outflow.momentum_y, spray.outflow_energy),
+                "liquid_wall": tuple(spray.wall_change),
+            }  # fmt: skip
+            for name, (mom_x, mom_y, energy) in terms.items():
+                out[f"{name}_momentum_x"] = mom_x
+                if two_d:
+                    out[f"{name}_momentum_y"] = mom_y
+                out[f"{name}_energy"] = energy
         return out
 
     def attributes(self) -> dict[str, object]:
@@ -226,6 +264,8 @@ class Simulation:
         ``spraysolver.checkpoint``)."""
         out: dict[str, object] = {
             "U": self.gas.U,
+            "x_faces": self.gas.x_faces,
+            "y_faces": self.gas.y_faces,
             "time": self.time,
             "steps": self.steps,
             "parcel_steps": self.parcel_steps,
@@ -242,6 +282,8 @@ class Simulation:
         ``checkpoint.CheckpointError`` if an array does not fit this run."""
         check = checkpoint.check_shape
         np.copyto(self.gas.U, check(state, "U", self.gas.U.shape))
+        np.copyto(self.gas.x_faces, check(state, "x_faces", self.gas.x_faces.shape))
+        np.copyto(self.gas.y_faces, check(state, "y_faces", self.gas.y_faces.shape))
         self.time = float(check(state, "time", ()))
         self.steps = int(check(state, "steps", ()))
         self.parcel_steps = int(check(state, "parcel_steps", ()))
