@@ -33,6 +33,7 @@ that, not with the net momentum.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -40,7 +41,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import CASES
+from helpers import CASES, shipped_case
+
+from spraysolver.run.driver import run_simulation
+from spraysolver.run.handler import Interrupted
+from spraysolver.simulation import Simulation
 
 RELATIVE = 1e-12
 """Residual allowed, relative to the budget's scale (module docstring)."""
@@ -151,3 +156,29 @@ def test_budget_closes_to_round_off(run, quantity):
     assert largest > 1e3 * RELATIVE * scale(ds, quantity)  # the terms are not all round-off
     worst = float(np.max(np.abs(residual(ds, quantity)))) / scale(ds, quantity)
     assert worst < RELATIVE, f"{name}: {quantity} budget off by {worst:.3g} of its scale"
+
+
+def test_a_resumed_run_continues_its_budgets(tmp_path):
+    """An interrupted open, injected run resumed from its checkpoint writes the budget
+    terms (and everything else) of the uninterrupted run, bit for bit: the checkpoint
+    carries the accumulators."""
+    case, overrides = RUNS["cone-spray-duct-1d"]
+    overrides = [*overrides, "output.interval=1e-4"]
+    whole = tmp_path / "whole"
+    run_simulation(Simulation(shipped_case(case, *overrides)), whole)
+    calls = []
+
+    def interrupt_after_two_outputs(sim):
+        calls.append(sim.time)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGINT)  # handled: the run stops after one step
+
+    parts = tmp_path / "parts"
+    with pytest.raises(Interrupted):
+        run_simulation(
+            Simulation(shipped_case(case, *overrides)), parts, on_output=interrupt_after_two_outputs
+        )
+    run_simulation(Simulation(shipped_case(case, *overrides)), parts, resume=True)
+    with xr.open_dataset(whole / "fields.nc") as want, xr.open_dataset(parts / "fields.nc") as got:
+        assert "boundary_mass_in" in got and float(got["boundary_mass_in"][-1]) != 0.0
+        xr.testing.assert_identical(got.load(), want.load())
