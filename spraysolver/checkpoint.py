@@ -1,13 +1,14 @@
 """Checkpoints: everything a run needs to continue bit for bit, written atomically.
 
-A checkpoint (``checkpoint.npz`` in the output directory) holds the gas state (``U``), the
+A checkpoint (``checkpoint.npz`` in the output directory) holds the gas state (``U``) and
+its boundary-flux integrals (``x_faces``, ``y_faces``: the budgets of ``fields.nc``), the
 coupling's last source rates and lifetime (the next step's midpoint estimate and step limit
 read them), the mutable state of the spray (parcels in their order with their cell and
-status, the tallies, and per injector the parcels released, the points drawn and the
-state of its random stream and Sobol' engine), the time, the step count and time-step
-statistics, and how far the output files got (records of ``fields.nc`` and of
-``parcels.nc``, the next output index, and a SHA-256 digest chained over the output records
-written).
+status, the tallies and the liquid's budget terms, and per injector the parcels released,
+the points drawn and the state of its random stream and Sobol' engine), the time, the
+step count and time-step statistics, and how far the output files got (records of
+``fields.nc`` and of ``parcels.nc``, the next output index, and a SHA-256 digest chained
+over the output records written).
 A resumed run rebuilds the spray from the case (same seed, so the same random permutations
 and scrambling) and then sets this state, so it repeats exactly the operations the
 uninterrupted run would have done and the outputs are identical; outputs written after the
