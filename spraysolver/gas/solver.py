@@ -158,9 +158,10 @@ class Gas:
         = +1 at a low side and -1 at a high side, and ``int F_k dt`` the accumulated
         ``x_faces``/``y_faces``. This is the flux the finite-volume update applied, so
         ``totals() - totals at t = 0 = B + int source V dt`` to round-off. Wall faces count
-        too: there the mass, vapour and energy fluxes vanish and the momentum flux is the
-        wall pressure impulse. Periodic sides are left out (what leaves one enters the
-        opposite one)."""
+        too: the mirrored ghosts make their mass, vapour and energy fluxes vanish (to
+        round-off), and their momentum flux is the wall pressure (with laminar transport
+        plus the normal viscous stress). Periodic sides are left out (what leaves one enters
+        the opposite one)."""
         g = self.grid
         out = np.zeros(NVAR)
         sides = (("x_low", self.x_faces[:, :, 0], 1.0), ("x_high", self.x_faces[:, :, 1], -1.0))
