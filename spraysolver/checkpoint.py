@@ -1,13 +1,14 @@
 """Checkpoints: everything a run needs to continue bit for bit, written atomically.
 
-A checkpoint (``checkpoint.npz`` in the output directory) holds the gas state (``U``), the
+A checkpoint (``checkpoint.npz`` in the output directory) holds the gas state (``U``) and
+its boundary-flux integrals (``x_faces``, ``y_faces``: the budgets of ``fields.nc``), the
 coupling's last source rates and lifetime (the next step's midpoint estimate and step limit
 read them), the mutable state of the spray (parcels in their order with their cell and
-status, the tallies, and per injector the parcels released, the points drawn and the
-state of its random stream and Sobol' engine), the time, the step count and time-step
-statistics, and how far the output files got (records of ``fields.nc`` and of
-``parcels.nc``, the next output index, and a SHA-256 digest chained over the output records
-written).
+status, the tallies and the liquid's budget terms, and per injector the parcels released,
+the points drawn and the state of its random stream and Sobol' engine), the time, the
+step count and time-step statistics, and how far the output files got (records of
+``fields.nc`` and of ``parcels.nc``, the next output index, and a SHA-256 digest chained
+over the output records written).
 A resumed run rebuilds the spray from the case (same seed, so the same random permutations
 and scrambling) and then sets this state, so it repeats exactly the operations the
 uninterrupted run would have done and the outputs are identical; outputs written after the
@@ -47,9 +48,9 @@ import numpy as np
 from spraysolver import signing
 from spraysolver.output import CHECKPOINT_FILE
 
-FORMAT = 3
+FORMAT = 4
 """Version of the checkpoint layout; a different version is refused (1 was a pickle, 2 was
-not signed)."""
+not signed, 3 had no budget integrals: boundary fluxes, injected and outflow energy)."""
 
 DIGEST_KEY = "sha256"
 SIGNER_KEY = "signed_by"
@@ -215,7 +216,10 @@ def spray_state(spray: Any) -> dict[str, np.ndarray]:
     out: dict[str, Any] = {"parcels/n": p.n, "parcels/capacity": p.capacity,
                            "parcels/cell": p.cell, "parcels/status": p.status,
                            "parcels/outflow": p.outflow.values, "parcels/removed": p.removed.values,
-                           "injected": spray.injected.values}  # fmt: skip
+                           "injected": spray.injected.values,
+                           "injected_energy": spray.injected_energy,
+                           "outflow_energy": spray.outflow_energy,
+                           "wall_change": spray.wall_change}  # fmt: skip
     for name, buf in p._buf.items():
         out[f"parcels/{name}"] = buf[: p.n]
     for k, injector in enumerate(spray.injectors):
@@ -247,6 +251,9 @@ def restore_spray(spray: Any, state: dict[str, np.ndarray]) -> None:
     p.outflow.values[:] = check_shape(state, "spray/parcels/outflow", p.outflow.values.shape)
     p.removed.values[:] = check_shape(state, "spray/parcels/removed", p.removed.values.shape)
     spray.injected.values[:] = check_shape(state, "spray/injected", spray.injected.values.shape)
+    spray.injected_energy = float(check_shape(state, "spray/injected_energy", ()))
+    spray.outflow_energy = float(check_shape(state, "spray/outflow_energy", ()))
+    spray.wall_change[:] = check_shape(state, "spray/wall_change", spray.wall_change.shape)
     for k, injector in enumerate(spray.injectors):
         sampler, key = injector._sampler, f"spray/injector{k}"
         injector.released = int(check_shape(state, f"{key}/released", ()))
