@@ -90,8 +90,18 @@ def run_seconds(case: Path, nx: int, outputs: int, out: Path) -> float:
     end = tomllib.loads((case / "case.toml").read_text())["time"]["end"]
     sets = [f"mesh.nx={nx}", f"mesh.ny={nx}", "parcels.n_ref=1024",
             f"output.interval={end / outputs!r}", "output.checkpoint_every=0"]  # fmt: skip
-    command = [sys.executable, "-m", "spraysolver", "run", str(case), "--out", str(out),
-               "--quiet", "--overwrite", *(a for s in sets for a in ("--set", s))]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "spraysolver",
+        "run",
+        str(case),
+        "--out",
+        str(out),
+        "--quiet",
+        "--overwrite",
+        *(a for s in sets for a in ("--set", s)),
+    ]
     start = time.perf_counter()
     subprocess.run(command, check=True)
     return time.perf_counter() - start

@@ -471,8 +471,10 @@ def main(argv: list[str] | None = None) -> int:
             return _main(argv)
         except startup.StartupSignal as stop:
             name = signal.Signals(stop.signal).name
-            print(f"spraysolver: interrupted by {name} while starting; nothing to resume",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"spraysolver: interrupted by {name} while starting; nothing to resume",
+                file=sys.stderr,
+            )
             code = startup.exit_status(stop.signal)
             if startup.compiling():  # an abandoned first step: do not wait for its compilation
                 sys.stdout.flush()

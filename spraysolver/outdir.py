@@ -74,9 +74,11 @@ def check_writable(out_dir: Path) -> None:
         except OSError as err:
             reason = err.strerror or str(err)
         raise BadInput(
-            out_dir, "", f"is a symbolic link that leads to no directory ({reason}); remove it "
-            "or give another --out"
-        )  # fmt: skip
+            out_dir,
+            "",
+            f"is a symbolic link that leads to no directory ({reason}); remove it "
+            "or give another --out",
+        )
     created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

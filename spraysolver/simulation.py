@@ -221,11 +221,14 @@ class Simulation:
         if spray is not None:
             outflow = spray.parcels.outflow
             terms = {
-                "injected": (spray.injected.momentum_x, spray.injected.momentum_y,
-                             spray.injected_energy),
+                "injected": (
+                    spray.injected.momentum_x,
+                    spray.injected.momentum_y,
+                    spray.injected_energy,
+                ),
                 "outflow": (outflow.momentum_x, outflow.momentum_y, spray.outflow_energy),
                 "liquid_wall": tuple(spray.wall_change),
-            }  # fmt: skip
+            }
             for name, (mom_x, mom_y, energy) in terms.items():
                 out[f"{name}_momentum_x"] = mom_x
                 if two_d:

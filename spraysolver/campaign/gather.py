@@ -214,13 +214,15 @@ class _Table:
         )  # fmt: skip
         expected = [_expected_order(rule) for rule in self.campaign.rule]
         data["expected_order"] = (
-            ("rule",), np.array([e for e, _ in expected], float),
+            ("rule",),
+            np.array([e for e, _ in expected], float),
             {"units": "1", "long_name": "spread order the rule is built for (NaN: none given)"},
-        )  # fmt: skip
+        )
         data["expected_source"] = (
-            ("rule",), np.array([w for _, w in expected], dtype=object),
+            ("rule",),
+            np.array([w for _, w in expected], dtype=object),
             {"long_name": "where expected_order comes from"},
-        )  # fmt: skip
+        )
         data["n_parcels_target"] = (
             dims2, self.n_target,
             {"units": "1", "long_name": "parcels the rule asks for, all sources"},

@@ -263,12 +263,19 @@ def test_a_campaign_of_runs_split_into_files_gathers_every_output(tmp_path):
     in one file, bit for bit; reading fields.nc alone would give other numbers."""
     (tmp_path / "one").mkdir(), (tmp_path / "split").mkdir()
     run(write(tmp_path / "one"), tmp_path / "one" / "out")
-    split = edit(('"output.interval" = 5e-5 }', '"output.interval" = 5e-5, '
-                  '"output.records_per_file" = 1 }'))  # fmt: skip
+    split = edit(
+        ('"output.interval" = 5e-5 }', '"output.interval" = 5e-5, "output.records_per_file" = 1 }')
+    )
     run(write(tmp_path / "split", split), tmp_path / "split" / "out")
     files = sorted(p.name for p in (tmp_path / "split" / "out").rglob("nx32/seed1/fields*.nc"))
-    assert files == ["fields.nc", "fields.nc", "fields_000001.nc", "fields_000001.nc",
-                     "fields_000002.nc", "fields_000002.nc"]  # fmt: skip
+    assert files == [
+        "fields.nc",
+        "fields.nc",
+        "fields_000001.nc",
+        "fields_000001.nc",
+        "fields_000002.nc",
+        "fields_000002.nc",
+    ]
     a = _data(tmp_path / "one" / "out" / "campaign.nc")
     b = _data(tmp_path / "split" / "out" / "campaign.nc")
     for name in ("Yv_L1", "liquid_series", "completed", "n_parcels_target"):

@@ -81,8 +81,9 @@ def rewrite(path: Path, edit, sign: str | None = "own", meta_edit=None) -> None:
 
 
 def resume(out: Path, *extra: str):
-    return spraysolver("run", str(CASE), "--out", str(out), "--quiet", "--resume",
-                       *sets(CASE_SETS), *extra)  # fmt: skip
+    return spraysolver(
+        "run", str(CASE), "--out", str(out), "--quiet", "--resume", *sets(CASE_SETS), *extra
+    )
 
 
 def copy(stopped: Path, tmp_path: Path) -> Path:

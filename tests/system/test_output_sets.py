@@ -183,8 +183,18 @@ WAVE_SETS = ["mesh.nx=256", "mesh.ny=256", "time.end=5e-4", "output.interval=2e-
 
 def wave_command(out: Path, *extra: str) -> list[str]:
     sets = [a for item in WAVE_SETS for a in ("--set", item)]
-    return [sys.executable, "-m", "spraysolver", "run", str(WAVE), "--out", str(out),
-            "--quiet", *sets, *extra]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "spraysolver",
+        "run",
+        str(WAVE),
+        "--out",
+        str(out),
+        "--quiet",
+        *sets,
+        *extra,
+    ]
 
 
 def kill_while_publishing(out: Path) -> bool:

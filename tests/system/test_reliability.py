@@ -476,8 +476,11 @@ def _at_stage(tmp_path: Path, stage: str, *extra: str) -> tuple[subprocess.Popen
     """A run started with an empty numba cache (so its first step compiles), once it has
     reached ``stage`` (``spraysolver.startup.stage``: ``imports``, ``case``, ``compile``)."""
     out, stages = tmp_path / "out", tmp_path / "stages"
-    env = {**os.environ, "SPRAYSOLVER_STAGE_FILE": str(stages),
-           "NUMBA_CACHE_DIR": str(tmp_path / "empty-cache")}  # fmt: skip
+    env = {
+        **os.environ,
+        "SPRAYSOLVER_STAGE_FILE": str(stages),
+        "NUMBA_CACHE_DIR": str(tmp_path / "empty-cache"),
+    }
     proc = start("run", str(CASE), "--out", str(out), "--quiet", *sets(TINY), *extra, env=env)
     reached = lambda: stages.is_file() and stage in stages.read_text().split()  # noqa: E731
     wait_for(reached, proc)
@@ -493,9 +496,13 @@ compilation to end takes tens of seconds with an empty cache."""
 
 @pytest.mark.parametrize(
     ("stage", "sig"),
-    [(stage, sig) for stage in ("imports", "case", "compile")
-     for sig in (signal.SIGINT, signal.SIGTERM)] + [("compile", signal.SIGHUP)],
-)  # fmt: skip
+    [
+        (stage, sig)
+        for stage in ("imports", "case", "compile")
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    ]
+    + [("compile", signal.SIGHUP)],
+)
 def test_a_signal_at_each_stage_of_start_up_is_one_line_and_prompt(tmp_path, stage, sig):
     proc, out = _at_stage(tmp_path, stage)
     sent = time.monotonic()

@@ -79,9 +79,16 @@ def test_numba_num_threads_of_zero_or_less_is_one_line(tmp_path, value):
 
 def test_the_affinity_mask_is_named_as_the_thread_limit(tmp_path):
     result = spraysolver(
-        "run", str(CASE), "--out", str(tmp_path / "o"), *sets(TINY), "--threads", "2",
-        env=_no_numba_threads(), preexec_fn=lambda: os.sched_setaffinity(0, {0}),
-    )  # fmt: skip
+        "run",
+        str(CASE),
+        "--out",
+        str(tmp_path / "o"),
+        *sets(TINY),
+        "--threads",
+        "2",
+        env=_no_numba_threads(),
+        preexec_fn=lambda: os.sched_setaffinity(0, {0}),
+    )
     one_line_exit_2(result, "--threads", "CPU affinity mask")
     assert "NUMBA_NUM_THREADS" not in result.stderr
 

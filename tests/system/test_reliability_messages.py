@@ -112,8 +112,7 @@ def test_the_output_directory_going_mid_run_is_one_line_naming_the_cause(tmp_pat
             pytest.skip("no bind mount here (needs root in a mount namespace)")
     try:
         proc = start("run", str(CASE), "--out", str(out), *sets(LONGER))
-        wait_for(lambda: status(out).get("status") == "running" and status(out)["time_s"] > 0,
-                 proc)  # fmt: skip
+        wait_for(lambda: status(out).get("status") == "running" and status(out)["time_s"] > 0, proc)
         if what == "renamed":
             out.rename(tmp_path / "moved")
         elif what == "deleted":
@@ -147,8 +146,9 @@ def test_a_completed_run_whose_last_line_cannot_be_written_exits_0(tmp_path, whe
         os.close(read)
     try:
         command = [sys.executable, "-m", "spraysolver", "run", str(CASE), "--out", str(tmp_path)]
-        result = subprocess.run([*command, *sets(TINY)], stdout=stdout, stderr=subprocess.PIPE,
-                                text=True, timeout=600)  # fmt: skip
+        result = subprocess.run(
+            [*command, *sets(TINY)], stdout=stdout, stderr=subprocess.PIPE, text=True, timeout=600
+        )
     finally:
         os.close(stdout)
     lines = _lines(result.stderr)
@@ -161,10 +161,21 @@ def test_a_completed_run_whose_last_line_cannot_be_written_exits_0(tmp_path, whe
 # ------------------------------------------------------------------ Ctrl-C on a LocalCluster
 def test_ctrl_c_on_a_local_cluster_campaign_is_one_line(tmp_path):
     path, out = _campaign(tmp_path), tmp_path / "out"
-    proc = start("campaign", "run", str(path), "--out", str(out), "--local-cluster",
-                 "--workers", "2", start_new_session=True)  # fmt: skip
-    wait_for(lambda: any(status(p.parent).get("status") == "running"
-                         for p in out.rglob("run.json")), proc)  # fmt: skip
+    proc = start(
+        "campaign",
+        "run",
+        str(path),
+        "--out",
+        str(out),
+        "--local-cluster",
+        "--workers",
+        "2",
+        start_new_session=True,
+    )
+    wait_for(
+        lambda: any(status(p.parent).get("status") == "running" for p in out.rglob("run.json")),
+        proc,
+    )
     os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the driver and the workers
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
