@@ -216,29 +216,64 @@ def open_system(ds: xr.Dataset) -> bool:
     return liquid or bool(open_boundaries(ds))
 
 
-def conserved_changes(ds: xr.Dataset) -> dict[str, np.ndarray]:
-    """``|X(t) - X(0)| / scale`` of the conserved totals.
+EXCHANGES = {
+    "total_mass": (("outflow_mass", 1.0), ("injected_mass", -1.0), ("boundary_mass_in", -1.0)),
+    "momentum_x": (
+        ("outflow_momentum_x", 1.0),
+        ("injected_momentum_x", -1.0),
+        ("boundary_momentum_x_in", -1.0),
+        ("liquid_wall_momentum_x", -1.0),
+    ),
+    "momentum_y": (
+        ("outflow_momentum_y", 1.0),
+        ("injected_momentum_y", -1.0),
+        ("boundary_momentum_y_in", -1.0),
+        ("liquid_wall_momentum_y", -1.0),
+    ),
+    "total_energy": (
+        ("outflow_energy", 1.0),
+        ("injected_energy", -1.0),
+        ("boundary_energy_in", -1.0),
+        ("liquid_wall_energy", -1.0),
+    ),
+}
+"""Per conserved total, the exchanges ``fields.nc`` records (docs/theory.md, "Budgets")
+with the sign that turns the total into a balance: ``X = total + outflow - injected -
+boundary_in - liquid_wall``, constant when the budget closes."""
 
-    Mass is balanced against the liquid that crossed the domain's edges: ``X = gas + liquid
-    + outflow - injected`` (``total_mass + outflow_mass - injected_mass``, the two last when
-    the file has them), which stays constant when nothing is lost and no gas crosses an open
-    boundary (the file does not record the gas that does). Momentum and total energy are
-    returned only for a closed system (``open_system``): the file does not record what
-    injectors and open boundaries exchange of them. Mass and energy are scaled
-    by their initial magnitude. Momentum may start at zero, so it is scaled by
-    ``sqrt(2 M(0) E(0))``, the largest momentum the initial mass and energy allow
-    (``|P| <= sqrt(2 M E_kin)``).
+
+def budgets_recorded(ds: xr.Dataset) -> bool:
+    """Whether the file records every exchange its system has: the gas through its open or
+    wall sides and the liquid's injected, outflow and wall terms (files of earlier releases
+    record only the liquid mass)."""
+    sides = bool(open_boundaries(ds)) or "boundary_mass_in" in ds.variables
+    liquid = "injected_mass" in ds.variables
+    return (not sides or "boundary_energy_in" in ds.variables) and (
+        not liquid or "injected_energy" in ds.variables
+    )
+
+
+def conserved_changes(ds: xr.Dataset) -> dict[str, np.ndarray]:
+    """``|X(t) - X(0)| / scale`` of the conserved totals balanced by the exchanges the file
+    records (``EXCHANGES``): mass, momentum and total energy when it records them all
+    (``budgets_recorded``); of a file that does not, the mass balanced against the liquid
+    that crossed the domain's edges, and momentum and energy only for a closed system
+    (``open_system``). Mass and energy are scaled by their initial magnitude. Momentum may
+    start at zero, so it is scaled by ``sqrt(2 M(0) E(0))``, the largest momentum the
+    initial mass and energy allow (``|P| <= sqrt(2 M E_kin)``).
     """
-    balance = ds["total_mass"].values.astype(float).copy()
-    for name, sign in (("outflow_mass", 1.0), ("injected_mass", -1.0)):
-        if name in ds.variables:
-            balance += sign * ds[name].values
-    totals = {"total_mass": balance}
-    if not open_system(ds):
-        for name in ("momentum_x", "momentum_y", "total_energy"):
-            if name in ds.variables:
-                totals[name] = ds[name].values.astype(float)
-    m0 = abs(float(balance[0]))
+    balanced = budgets_recorded(ds)
+    names = ["total_mass"]
+    if balanced or not open_system(ds):
+        names += [n for n in ("momentum_x", "momentum_y", "total_energy") if n in ds.variables]
+    totals = {}
+    for name in names:
+        values = ds[name].values.astype(float).copy()
+        for term, sign in EXCHANGES[name]:
+            if term in ds.variables and (balanced or name == "total_mass"):
+                values += sign * ds[term].values
+        totals[name] = values
+    m0 = abs(float(totals["total_mass"][0]))
     p_scale = np.sqrt(2.0 * m0 * abs(float(ds["total_energy"][0])))
     changes: dict[str, np.ndarray] = {}
     for name, values in totals.items():
@@ -259,6 +294,8 @@ def plot_diagnostics(ds: xr.Dataset, title: str) -> Figure:
     t = ds["time"].values
     scales = {"total_mass": "M(0)", "total_energy": "E(0)"}
     names = {"total_mass": "(gas + liquid + outflow - injected mass)"}
+    if budgets_recorded(ds) and open_system(ds):
+        names = {n: f"({n} balanced by the exchanges in the file)" for n in EXCHANGES}
     for name, change in conserved_changes(ds).items():
         scale = scales.get(name, "sqrt(2 M(0) E(0))")
         text = f"{names.get(name, name)} / {scale}"
@@ -269,7 +306,10 @@ def plot_diagnostics(ds: xr.Dataset, title: str) -> Figure:
     ax_cons.set_ylabel("|X(t) - X(0)| / scale")
     what = "relative change of conserved totals"
     sides = open_boundaries(ds)
-    if sides:
+    if budgets_recorded(ds):
+        if open_system(ds):
+            what += " balanced by the boundary and injector exchanges recorded"
+    elif sides:
         what += (f" (not a closed balance: the gas crossing the open {', '.join(sides)} "
                  "boundaries is not recorded; momentum and energy not drawn)")
     elif open_system(ds):

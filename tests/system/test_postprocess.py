@@ -110,9 +110,14 @@ def test_plot_function_options(runs, tmp_path):
     with xr.open_dataset(runs["sod"]) as ds:
         changes = module.conserved_changes(ds)
     # Sod's outflow boundaries: momentum changes by the pressure difference across them,
-    # which the file cannot balance, so only mass is drawn (nothing has reached them yet)
-    assert set(changes) == {"total_mass"}
-    assert changes["total_mass"][0] == 0 and changes["total_mass"].max() < 1e-12
+    # which the file records (boundary_momentum_x_in), so every total is drawn balanced,
+    # and it closes to round-off
+    assert set(changes) == {"total_mass", "momentum_x", "total_energy"}
+    for name, change in changes.items():
+        assert change[0] == 0 and change.max() < 1e-12, name
+    with xr.open_dataset(runs["sod"]) as ds:  # as an earlier release wrote it
+        old = ds.drop_vars([n for n in ds.data_vars if n.startswith("boundary_")])
+        assert set(module.conserved_changes(old)) == {"total_mass"}
     with xr.open_dataset(runs["wave"]) as ds:  # periodic: every total is balanced
         assert set(module.conserved_changes(ds)) == {
             "total_mass",

@@ -36,6 +36,7 @@ import os
 import signal
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -182,3 +183,40 @@ def test_a_resumed_run_continues_its_budgets(tmp_path):
     with xr.open_dataset(whole / "fields.nc") as want, xr.open_dataset(parts / "fields.nc") as got:
         assert "boundary_mass_in" in got and float(got["boundary_mass_in"][-1]) != 0.0
         xr.testing.assert_identical(got.load(), want.load())
+
+
+SHIPPED = sorted(path.parent.name for path in CASES.glob("*/case.toml"))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_case_closes_its_budgets_from_its_file(name, tmp_path):
+    # each shipped case for a fortieth of its time (two outputs): open or periodic, with or
+    # without spray, every budget it writes closes to round-off (for a periodic case
+    # without spray the terms are absent and the totals themselves are conserved)
+    end = tomllib.loads((CASES / name / "case.toml").read_text(encoding="utf-8"))["time"]["end"]
+    overrides = [f"time.end={end / 40!r}", f"output.interval={end / 80!r}"]
+    out = tmp_path / "out"
+    run_simulation(Simulation(shipped_case(name, *overrides, "output.checkpoint_every=0")), out)
+    with xr.open_dataset(out / "fields.nc") as ds:
+        ds.load()
+    checked = 0
+    for quantity, names in BUDGETS.items():
+        if names[0] not in ds:
+            continue
+        worst = float(np.max(np.abs(residual_present(ds, quantity)))) / scale(ds, quantity)
+        assert worst < RELATIVE, f"{name}: {quantity} budget off by {worst:.3g} of its scale"
+        checked += 1
+    assert checked >= 3  # mass, x momentum, energy at least
+
+
+def residual_present(ds: xr.Dataset, quantity: str) -> np.ndarray:
+    """``residual`` with the terms a case does not write (no spray, no open side) zero."""
+    total, *terms = BUDGETS[quantity]
+    signs = (1.0, -1.0, 1.0, 1.0)
+    change = ds[total].values - ds[total].values[0]
+    explained = sum(
+        sign * ds[name].values
+        for sign, name in zip(signs, terms, strict=True)
+        if name and name in ds
+    )
+    return change - explained
