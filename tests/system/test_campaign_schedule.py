@@ -46,6 +46,8 @@ def test_other_threads_skip_the_completed_runs_and_progress_shows_the_time_left(
     first = _cli(str(path), "--out", str(out), "--threads", "1")
     assert first.returncode == 0, first.stderr
     lines = first.stdout.splitlines()
+    assert lines[0] == f"campaign: {RUNS} runs"  # the total, before the first run ends
+    lines = lines[1:]
     assert len(lines) == RUNS + 1
     assert all(line.startswith(f"[{n + 1}/{RUNS}] ") for n, line in enumerate(lines[:-1]))
     assert all(" left" in line for line in lines[: RUNS - 1]), first.stdout

@@ -150,7 +150,7 @@ BAD = {
         edit(('type = "uniform"', 'type = "blast"')),
         [],
         "initial.type",
-        '"uniform", "riemann" or "density-wave"',
+        '"uniform", "riemann", "density-wave" or "sinusoid"',
     ),
     "x-reversed": (edit(("x = [0.0, 1.0]", "x = [1.0, 0.0]")), [], "mesh.x", "x1 > x0"),
     "x-three-numbers": (

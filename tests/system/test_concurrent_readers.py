@@ -131,7 +131,7 @@ out, done = sys.argv[1], sys.argv[2]
 seen, errors = [], []
 while not os.path.exists(os.path.join(out, "fields.nc")):
     time.sleep(0.01)
-while not os.path.exists(done):
+def read():
     try:
         with open_fields(out) as ds:
             ds = ds.load()
@@ -140,7 +140,10 @@ while not os.path.exists(done):
                      "rho_last_sum": float(ds.rho[-1].sum())})
     except Exception as err:
         errors.append(repr(err))
-    time.sleep(0.2)
+while not os.path.exists(done):
+    read()
+    time.sleep(0.05)
+read()  # once more after the run: every file finished
 print(json.dumps({"seen": seen, "errors": errors}))
 """
 
@@ -163,7 +166,6 @@ def test_readers_of_a_run_split_into_files_see_every_output_so_far(tmp_path):
     ]
     try:
         result = run_cli(case, out, "--set", "output.records_per_file=5")
-        time.sleep(0.7)  # the pollers read the finished files at least once more
     finally:
         done.touch()
     reports = [r.communicate(timeout=120) for r in readers]
@@ -185,7 +187,9 @@ def test_readers_of_a_run_split_into_files_see_every_output_so_far(tmp_path):
     np.testing.assert_array_equal(held["rho_last"], final.rho.values[held["n"] - 1])
     for report in (json.loads(text) for text, _ in reports[1:]):
         assert report["errors"] == []
-        assert len(report["seen"]) >= 3 and report["seen"][-1]["n"] == 26
+        # how many reads fall inside the run depends on the machine's speed (a first
+        # open_fields imports dask, over a second): at least one, and the read after it
+        assert len(report["seen"]) >= 2 and report["seen"][-1]["n"] == 26
         for poll in report["seen"]:
             k = poll["n"] - 1
             assert poll["complete"] and poll["times"] == final.time.values[: k + 1].tolist()

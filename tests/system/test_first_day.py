@@ -129,7 +129,7 @@ def test_example_lists_and_copies_a_shipped_case(tmp_path):
 @pytest.mark.parametrize(
     "args, words",
     [
-        (["no-such-case", "{dest}"], "NAME: must be one of density-wave-2d,"),
+        (["no-such-case", "{dest}"], "NAME: must be one of comoving-spray-1d, cone-spray-duct-1d,"),
         (["sod-shock-tube"], "DIR: required"),
         (["sod-shock-tube", "{existing}"], "exists; name a new directory"),
     ],
