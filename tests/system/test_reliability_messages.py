@@ -9,6 +9,7 @@ the cases are the tiny runs of ``test_reliability``."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -37,8 +38,13 @@ COMPILING = "compiling the numba kernels"
 """The note a run with an empty numba cache prints first; not what these tests look at."""
 
 
+PROGRESS = re.compile(r"^spraysolver: t = \S+ of \S+ s \(\d+ %\)")
+"""A progress line, which a run writes to a stderr that is not a terminal (a log)."""
+
+
 def _lines(err: str) -> list[str]:
-    return [line for line in err.splitlines() if COMPILING not in line]
+    """The messages of ``err``: its lines but the compile notice and the progress lines."""
+    return [line for line in err.splitlines() if COMPILING not in line and not PROGRESS.match(line)]
 
 
 # ------------------------------------------------------------------ outputs that overflow
