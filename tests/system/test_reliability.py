@@ -549,10 +549,11 @@ def test_a_write_error_of_the_checkpoint_names_the_file(tmp_path):
 
     def limit_files() -> None:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (400_000, 400_000))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (2_000_000, 2_000_000))
 
-    # 16 cells (fields.nc grows ~2 kB per output) but 20000 parcels: the checkpoint
-    # (~61 bytes per parcel, 1.2 MB) passes the 400 kB file-size limit first
+    # 16 cells (fields.nc grows by a few kB per output, and an output is refused when the
+    # limit leaves less than a copy of the file and a margin) but 100000 parcels: the
+    # checkpoint (~61 bytes per parcel, 6 MB) passes the 2 MB file-size limit first
     result = spraysolver(
         "run",
         str(CASE),
@@ -561,7 +562,7 @@ def test_a_write_error_of_the_checkpoint_names_the_file(tmp_path):
         "--quiet",
         *sets(TINY),
         "--set",
-        "parcels.n_ref=20000",
+        "parcels.n_ref=100000",
         preexec_fn=limit_files,
     )
     assert result.returncode == 1 and len(result.stderr.splitlines()) == 1, result.stderr
