@@ -10,6 +10,7 @@ threads ``campaign.schedule`` gives it.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import os
@@ -319,10 +320,29 @@ def _result(future, job: Job) -> JobResult:
         return JobResult(job.label, "failed", f"worker lost: {type(err).__name__}: {err}")
 
 
-QUIET_WORKERS = {"DASK_LOGGING__DISTRIBUTED": "error"}
-"""The environment of a LocalCluster's worker processes: their warnings are dask's account
-of its own scheduling (a cancelled task, a worker shut down), not news to the user, who
-gets one line per run from the campaign; errors still show."""
+QUIET_WORKERS = {"DASK_LOGGING__DISTRIBUTED": "critical"}
+"""The environment of a LocalCluster's worker processes: their log is dask's account of its
+own scheduling (a cancelled task, a worker shut down, and, when a Ctrl-C closes the
+cluster, the heartbeat that found the scheduler gone, which distributed logs as an error),
+not news to the user. The user gets one line per run from the campaign, and a run that
+fails in a worker comes back as that run's failure with its reason."""
+
+
+@contextlib.contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """Ignore SIGINT while a LocalCluster starts its processes, so that they inherit the
+    ignored disposition (Python keeps an inherited SIG_IGN): a Ctrl-C at the terminal goes
+    to the whole process group, and the workers would each print a KeyboardInterrupt
+    traceback while this process, which handles it, closes the cluster anyway. A Ctrl-C in
+    the second or two the cluster takes to start is lost; the next one stops the campaign."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _dask(schedule: Schedule, scheduler: str | None) -> Iterator[JobResult]:
@@ -344,7 +364,10 @@ def _dask(schedule: Schedule, scheduler: str | None) -> Iterator[JobResult]:
         else:
             spawn_env = dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {}
             spawn_env = {**spawn_env, **QUIET_WORKERS}
-            with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}):
+            with (
+                dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}),
+                _children_ignore_sigint(),
+            ):
                 cluster = LocalCluster(
                     n_workers=schedule.workers,
                     threads_per_worker=1,
