@@ -2,9 +2,10 @@
 
 The droplet models (``spray.droplet``) and the laminar gas transport (``gas.transport``)
 take their viscosity, conductivity, heat capacity and ``rho D`` from ``film_properties``, so
-both phases use the same mixture rules. Every function is a ``@kernel`` of ``(T, [Y,]
+both phases use the same mixture rules. Every property is a ``@kernel`` of ``(T, [Y,]
 fuel params, carrier params)``, the arrays of ``materials.fuels.Fuel.params`` and
-``materials.air.Carrier.params``.
+``materials.air.Carrier.params`` or their tuples (``as_tuples``, what a vectorised loop
+passes).
 
 Correlations (T in K, SI results):
 
@@ -49,14 +50,77 @@ from spraysolver.materials.air import (
     C_T_K,
     C_T_MU,
     C_W,
+    N_CARRIER_PARAMS,
     R_UNIVERSAL,
 )
 from spraysolver.materials.fuels import (
     CBRT_DIFF_VOLUME,
+    N_FUEL_PARAMS,
     W_V,
     vapour_heat_capacity,
     vapour_transport,
 )
+
+
+@kernel(inline="always")
+def as_tuples(fuel, carrier):
+    """``(fuel, carrier)`` params arrays as tuples of numbers, for the kernels a vectorised
+    loop calls (``spray.droplet.droplet_step``, the laminar face flux of ``gas.transport``).
+
+    numba updates the reference count of an array (atomic instructions, which also stall the
+    out-of-order pipeline) wherever it passes one to a function, inlined or not, and cannot
+    prove most of these updates redundant; in a loop they also keep LLVM from vectorising it
+    (the laminar face loop ran scalar, 6-13x the inviscid cost, until it took tuples). A
+    tuple of numbers has no reference count, and the ``materials.fuels`` and
+    ``materials.film`` kernels index either. The elements are read with literal indices (so
+    that they are plain loads; ``numba.np.unsafe.ndarray.to_fixed_tuple`` copies through the
+    stack and was slower); a new params slot needs one more element here.
+    """
+    if len(fuel) != N_FUEL_PARAMS or len(carrier) != N_CARRIER_PARAMS:
+        raise ValueError("expected Fuel.params and Carrier.params")
+    f, c = fuel, carrier
+    return (
+        (
+            f[0],
+            f[1],
+            f[2],
+            f[3],
+            f[4],
+            f[5],
+            f[6],
+            f[7],
+            f[8],
+            f[9],
+            f[10],
+            f[11],
+            f[12],
+            f[13],
+            f[14],
+            f[15],
+            f[16],
+            f[17],
+            f[18],
+            f[19],
+            f[20],
+            f[21],
+            f[22],
+            f[23],
+            f[24],
+            f[25],
+            f[26],
+            f[27],
+            f[28],
+            f[29],
+            f[30],
+            f[31],
+            f[32],
+            f[33],
+            f[34],
+            f[35],
+            f[36],
+        ),
+        (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]),
+    )
 
 
 @kernel

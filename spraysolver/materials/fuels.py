@@ -1,7 +1,7 @@
 """Liquid fuels: their properties as ``@kernel`` functions of the temperature.
 
 A fuel is a frozen :class:`Fuel` (plain numbers, validated) whose :attr:`Fuel.params` float64
-array (or its tuple, ``spray.droplet.as_tuples``) is what numba kernels take; every property
+array (or its tuple, ``materials.film.as_tuples``) is what numba kernels take; every property
 is a small ``@kernel`` function of ``(T, params)``, inlined by LLVM (``spraysolver.jit``).
 Index constants (``W_V``, ``T_BOIL``, ...) name the slots of ``params``; the vapour's film
 properties mixed with the carrier's (viscosity, conductivity, ``rho D``) are in ``materials.film``.

@@ -114,12 +114,11 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from spraysolver import vecmath
 from spraysolver.jit import kernel
-from spraysolver.materials.air import C_W, N_CARRIER_PARAMS
-from spraysolver.materials.film import film_properties
+from spraysolver.materials.air import C_W
+from spraysolver.materials.film import as_tuples, film_properties
 from spraysolver.materials.fuels import (
     CP_V,
     LN_RHO_B,
-    N_FUEL_PARAMS,
     T_CRIT,
     W_V,
     WATSON_N,
@@ -343,64 +342,6 @@ def droplet_rates(state, m, rho_l, L, w, T_stop, gas, fuel, carrier, codes, mode
         if d > 0.0:
             lam_T = math.pi * d * G / (m * liquid_heat_capacity(T, fuel))
     return lam_u, w * M, w * dM, T_eq, lam_T
-
-
-@kernel(inline="always")
-def as_tuples(fuel, carrier):
-    """``(fuel, carrier)`` params arrays as tuples of numbers, for what ``droplet_step`` calls.
-
-    numba updates the reference count of an array (atomic instructions, which also stall the
-    out-of-order pipeline) wherever it passes one to a function, inlined or not, and cannot
-    prove most of these updates redundant. A tuple of numbers has no reference count, and
-    the ``materials.fuels`` kernels index either. The elements are read with literal indices (so
-    that they are plain loads; ``numba.np.unsafe.ndarray.to_fixed_tuple`` copies through the
-    stack and was slower); a new params slot needs one more element here.
-    """
-    if len(fuel) != N_FUEL_PARAMS or len(carrier) != N_CARRIER_PARAMS:
-        raise ValueError("expected Fuel.params and Carrier.params")
-    f, c = fuel, carrier
-    return (
-        (
-            f[0],
-            f[1],
-            f[2],
-            f[3],
-            f[4],
-            f[5],
-            f[6],
-            f[7],
-            f[8],
-            f[9],
-            f[10],
-            f[11],
-            f[12],
-            f[13],
-            f[14],
-            f[15],
-            f[16],
-            f[17],
-            f[18],
-            f[19],
-            f[20],
-            f[21],
-            f[22],
-            f[23],
-            f[24],
-            f[25],
-            f[26],
-            f[27],
-            f[28],
-            f[29],
-            f[30],
-            f[31],
-            f[32],
-            f[33],
-            f[34],
-            f[35],
-            f[36],
-        ),
-        (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]),
-    )
 
 
 @kernel(inline="always")

@@ -316,7 +316,7 @@ def test_params_tuples_hold_every_slot_and_wrong_arrays_are_refused():
     """``droplet_step`` reads the params through ``as_tuples``, which lists the slots by
     hand: it must keep up with ``N_FUEL_PARAMS``/``N_CARRIER_PARAMS``, and arrays of another
     length (which it would read out of bounds) are refused."""
-    from spraysolver.spray.droplet import as_tuples
+    from spraysolver.materials.film import as_tuples
 
     fp, codes = FUELS["n-heptane"].params, resolve_models(*MODELS_AS)
     fuel_t, carrier_t = as_tuples.py_func(fp, CARRIER)
