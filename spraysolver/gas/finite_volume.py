@@ -30,6 +30,7 @@ from spraysolver.gas.thermo import mixture_gamma, mixture_gamma_h
 from spraysolver.gas.transport import diffusive_flux
 from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
+from spraysolver.materials.film import as_tuples
 
 
 @kernel(inline="always")
@@ -53,7 +54,7 @@ def _face_row(W, axis, j, i0, n_faces, thermo, out, limiter, flux, transport, la
     ``lam = (inv_dn, inv_dt, tangential, fuel, carrier)``: the inverse cell widths normal
     and tangential to the face, 1 where a tangential direction exists (2D) and 0 in 1D
     (the tangential rows are then the cells' own: zero tangential derivatives), and the
-    property arrays of ``transport.diffusive_flux``.
+    property tuples of ``transport.diffusive_flux``.
     """
     di = 1 - axis
     dj = axis
@@ -130,7 +131,9 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
         read at the cell being updated, so updating in place is safe). ``g`` is the grid
         bundle (``Grid.geometry``; ``inv_dy = 0`` means 1D: no y faces). ``fuel``,
         ``carrier``: the property arrays of the laminar fluxes (``Fuel.params``,
-        ``Carrier.params``; unused inviscid).
+        ``Carrier.params``, of their full lengths also when unused, inviscid), read into
+        tuples once per call (``materials.film.as_tuples``): passed as arrays to the property
+        kernels in the face loop, their reference counting kept the loop scalar.
 
         A band of rows has its own face buffers (the x faces of the current row and a ring
         of two y-face rows) and computes the y faces below its first row itself, so bands
@@ -140,8 +143,9 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
         inv_dx, inv_dy, gx, gy, nx = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx
         two_d = inv_dy != 0.0
         dj = 1 if two_d else 0
-        x_lam = (inv_dx, inv_dy, dj, fuel, carrier)
-        y_lam = (inv_dy, inv_dx, 1, fuel, carrier)
+        fuel_t, carrier_t = as_tuples(fuel, carrier)
+        x_lam = (inv_dx, inv_dy, dj, fuel_t, carrier_t)
+        y_lam = (inv_dy, inv_dx, 1, fuel_t, carrier_t)
         bufs = np.empty((3, 5, nx + 1))
         xf = bufs[0]
         for r in range(first, end + dj):

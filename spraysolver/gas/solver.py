@@ -10,6 +10,8 @@ from spraysolver.gas.models import INTEGRATOR, SIDE_PERIODIC
 from spraysolver.gas.thermo import NVAR, Mixture, conservative_to_primitive
 from spraysolver.gas.transport import max_diffusive_rate
 from spraysolver.grid import Grid
+from spraysolver.materials.air import N_CARRIER_PARAMS
+from spraysolver.materials.fuels import N_FUEL_PARAMS
 from spraysolver.threads import run_pieces, threads_for
 
 MIN_CELLS_PER_THREAD = 2048
@@ -67,8 +69,11 @@ class Gas:
         self.transport = transport
         if transport != "inviscid" and (fuel is None or carrier is None):
             raise ValueError("laminar transport needs the vapour (fuel) and carrier properties")
-        self._fuel = np.zeros(1) if fuel is None else np.asarray(fuel, dtype=float)
-        self._carrier = np.zeros(1) if carrier is None else np.asarray(carrier, dtype=float)
+        # full-length arrays also when unused: the stage reads them into tuples
+        self._fuel = np.zeros(N_FUEL_PARAMS) if fuel is None else np.asarray(fuel, dtype=float)
+        self._carrier = (
+            np.zeros(N_CARRIER_PARAMS) if carrier is None else np.asarray(carrier, dtype=float)
+        )
         self.stages = INTEGRATOR[integrator].data
         self.stage_weights = stage_weights(self.stages)
         self.x_faces = np.zeros((NVAR, grid.ny, 2))

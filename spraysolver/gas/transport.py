@@ -38,7 +38,7 @@ import numpy as np
 
 from spraysolver.grid import Geometry
 from spraysolver.jit import kernel
-from spraysolver.materials.film import film_properties
+from spraysolver.materials.film import as_tuples, film_properties
 
 
 @kernel(inline="always")
@@ -46,7 +46,9 @@ def diffusive_flux(L, R, dun_dt, dut_dt, inv_dn, thermo, fuel, carrier):
     """``(f_un, f_ut, f_energy, f_vapour)``: the diffusive flux through a face between cells
     L and R (primitive tuples ``(rho, u_n, u_t, p, Y)``) at distance ``1/inv_dn`` (m), with the
     tangential derivatives ``dun_dt``, ``dut_dt`` (s-1) of the normal and tangential
-    velocity at the face (0 in 1D); sign: to be added to the Euler flux."""
+    velocity at the face (0 in 1D); ``fuel``, ``carrier`` the params tuples
+    (``materials.film.as_tuples``: arrays would keep the face loop scalar); sign: to be added
+    to the Euler flux."""
     rL, unL, utL, pL, YL = L
     rR, unR, utR, pR, YR = R
     R_c, cv_c, R_v, cv_v = thermo[0], thermo[1], thermo[2], thermo[3]
@@ -77,7 +79,9 @@ def max_diffusive_rate(
 ) -> float:
     """max over cells of ``2 nu_max (1/dx^2 + 1/dy^2)`` (s-1), ``nu_max = max(4/3 mu, k/cv,
     rho D) / rho`` at the cell's ``T``, ``Y`` (primitives ``W``) on the grid ``g``
-    (``inv_dy = 0`` in 1D)."""
+    (``inv_dy = 0`` in 1D); ``fuel``, ``carrier`` the params arrays, read into tuples
+    (``materials.film.as_tuples``) so that the cell loop updates no reference count."""
+    fuel, carrier = as_tuples(fuel, carrier)
     inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
     R_c, cv_c, R_v, cv_v = thermo[0], thermo[1], thermo[2], thermo[3]
     geometry = 2.0 * (inv_dx * inv_dx + inv_dy * inv_dy)
