@@ -80,19 +80,28 @@ def max_diffusive_rate(
     """max over cells of ``2 nu_max (1/dx^2 + 1/dy^2)`` (s-1), ``nu_max = max(4/3 mu, k/cv,
     rho D) / rho`` at the cell's ``T``, ``Y`` (primitives ``W``) on the grid ``g``
     (``inv_dy = 0`` in 1D); ``fuel``, ``carrier`` the params arrays, read into tuples
-    (``materials.film.as_tuples``) so that the cell loop updates no reference count."""
+    (``materials.film.as_tuples``) so that the cell loop updates no reference count.
+
+    Row by row, the cells' rates go into a buffer in one loop (no reduction in it, so it
+    vectorises: the film properties are most of the cost) and their max is taken in a
+    second loop, in the same cell order as a single loop would take it (the same result,
+    NaN included, bit for bit)."""
     fuel, carrier = as_tuples(fuel, carrier)
     inv_dx, inv_dy, gx, gy, nx, ny = g.inv_dx, g.inv_dy, g.gx, g.gy, g.nx, g.ny
     R_c, cv_c, R_v, cv_v = thermo[0], thermo[1], thermo[2], thermo[3]
     geometry = 2.0 * (inv_dx * inv_dx + inv_dy * inv_dy)
+    cell_rate = np.empty(nx)
     rate = 0.0
     for j in range(gy, gy + ny):
-        for i in range(gx, gx + nx):
-            rho = W[0, j, i]
-            Y = W[4, j, i]
-            T = W[3, j, i] / (rho * ((1.0 - Y) * R_c + Y * R_v))
+        rho_row, p_row, Y_row = W[0, j, gx:], W[3, j, gx:], W[4, j, gx:]
+        for c in range(nx):
+            rho = rho_row[c]
+            Y = Y_row[c]
+            T = p_row[c] / (rho * ((1.0 - Y) * R_c + Y * R_v))
             mu, k, _, _, rho_D = film_properties(T, Y, fuel, carrier)
             cv = (1.0 - Y) * cv_c + Y * cv_v
             nu = max((4.0 / 3.0) * mu, k / cv, rho_D) / rho
-            rate = max(rate, nu * geometry)
+            cell_rate[c] = nu * geometry
+        for c in range(nx):
+            rate = max(rate, cell_rate[c])
     return rate
