@@ -133,7 +133,7 @@ def stage_kernel(reconstruction: str, flux: str, transport: str = "inviscid"):
         ``carrier``: the property arrays of the laminar fluxes (``Fuel.params``,
         ``Carrier.params``, of their full lengths also when unused, inviscid), read into
         tuples once per call (``materials.film.as_tuples``): passed as arrays to the property
-        kernels in the face loop, their reference counting kept the loop scalar.
+        kernels in the face loop, their reference counting would keep the loop scalar.
 
         A band of rows has its own face buffers (the x faces of the current row and a ring
         of two y-face rows) and computes the y faces below its first row itself, so bands

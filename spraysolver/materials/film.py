@@ -70,7 +70,7 @@ def as_tuples(fuel, carrier):
     numba updates the reference count of an array (atomic instructions, which also stall the
     out-of-order pipeline) wherever it passes one to a function, inlined or not, and cannot
     prove most of these updates redundant; in a loop they also keep LLVM from vectorising it
-    (the laminar face loop ran scalar, 6-13x the inviscid cost, until it took tuples). A
+    (the laminar face loop runs scalar with arrays, at 6-13x the inviscid cost). A
     tuple of numbers has no reference count, and the ``materials.fuels`` and
     ``materials.film`` kernels index either. The elements are read with literal indices (so
     that they are plain loads; ``numba.np.unsafe.ndarray.to_fixed_tuple`` copies through the
