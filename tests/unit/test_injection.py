@@ -615,3 +615,48 @@ def test_lattice_volume_injector_fills_the_cells_of_a_2d_mesh():
     # R_2's (0.094, ratio 8.8) and R_3's (0.71, 5.3) or random points' (0.29, 3.9)
     assert lattice[1] < 0.15, lattice
     assert lattice[0] / lattice[2] > 6.0, lattice
+
+
+def test_volume_injector_released_step_by_step_has_independent_parcels_in_2d():
+    """The per-cell mass a random 2D volume injector releases over a run, drawn step by step
+    as a run draws it, has a relative error falling like ppc^-1/2: the parcels of one step are
+    not correlated with each other, so they cannot make a spread fall more slowly than that.
+    Measured on 64^2 over 3400 steps (8 seeds; ppc 4, 16, 64): 0.580, 0.290, 0.145, slopes
+    -0.500 and -0.500. Here 32^2, 400 steps, 4 seeds: each RMS averages ~4000 cell errors, so
+    it scatters by ~1.5 % and each slope by ~0.02; the band +-0.05 is 2.5 of those."""
+    nx, steps = 32, 400
+    px, py = FourierProfile(1.0, cos=(0.5,)), FourierProfile(1.0, sin=(0.5,))
+    edges = np.linspace(0.0, 1.0, nx + 1)
+    exact = np.outer(np.diff(px.cdf(edges)), np.diff(py.cdf(edges)))
+    errors = []
+    for ppc in (4, 16, 64):
+        sq = []
+        for seed in range(4):
+            injector = VolumeInjector(
+                x_range=(0.0, 1.0),
+                y_range=(0.0, 1.0),
+                direction=(1.0, 1.0),
+                speed=0.0,
+                profile_x=px,
+                profile_y=py,
+                dim=2,
+                mass_flow_rate=1.0,
+                start=0.0,
+                duration=1.0,
+                size=Monodisperse(10e-6),
+                rho_l=RHO_L,
+                T=300.0,
+                n_parcels=ppc * nx * nx,
+                rng=np.random.default_rng(seed),
+                sampling="random",
+            )
+            batches = [injector.parcels_for_step(k / steps, 1.0 / steps) for k in range(steps)]
+            x = np.concatenate([b.x for b in batches])
+            y = np.concatenate([b.y for b in batches])
+            assert x.size == ppc * nx * nx  # every parcel released once, none lost
+            weights = np.full(x.size, 1.0 / x.size)
+            mass, _, _ = np.histogram2d(x, y, bins=(edges, edges), weights=weights)
+            sq.append(np.mean((mass / exact - 1.0) ** 2))
+        errors.append(math.sqrt(np.mean(sq)))
+    slopes = np.diff(np.log(errors)) / np.log(4.0)
+    assert np.all(np.abs(slopes + 0.5) < 0.05), slopes
