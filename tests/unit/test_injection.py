@@ -573,9 +573,12 @@ def test_every_registered_profile_is_built_from_its_case_table():
         np.testing.assert_allclose(built.pdf(xi), expected[name], rtol=1e-14)
 
 
-def _volume_cell_error(sampling: str, ppc: int, nx: int = 64) -> float:
+def _volume_cell_error(
+    sampling: str, ppc: int, nx: int = 64, steps: int = 1, seed: int = 3
+) -> float:
     """Relative RMS error of the mass a 2D volume injector releases into each cell of an
-    ``nx`` x ``nx`` mesh, against its profiles (those of ``cases/injected-spray-2d``)."""
+    ``nx`` x ``nx`` mesh, against its profiles (those of ``cases/injected-spray-2d``), over
+    its whole duration drawn in ``steps`` equal steps as a run draws it."""
     fx, fy = FourierProfile(1.0, cos=(0.5,)), FourierProfile(1.0, sin=(0.5,))
     n = ppc * nx * nx
     inj = VolumeInjector(
@@ -592,13 +595,15 @@ def _volume_cell_error(sampling: str, ppc: int, nx: int = 64) -> float:
         rho_l=RHO_L,
         T=300.0,
         n_parcels=n,
-        rng=injector_stream(3, 0),
+        rng=injector_stream(seed, 0),
         sampling=sampling,
         dim=2,
     )
-    batch = inj.parcels_for_step(0.0, 1.0)
+    batches = [inj.parcels_for_step(k / steps, 1.0 / steps) for k in range(steps)]
+    x, y = (np.concatenate([getattr(b, axis) for b in batches]) for axis in ("x", "y"))
+    assert x.size == n  # every parcel released once, none lost
     edges = np.linspace(0.0, 1.0, nx + 1)
-    released, _, _ = np.histogram2d(batch.y, batch.x, bins=(edges, edges))
+    released, _, _ = np.histogram2d(y, x, bins=(edges, edges))
     exact = n * np.outer(np.diff(fy.cdf(edges)), np.diff(fx.cdf(edges)))
     return float(np.sqrt(np.mean((released / exact - 1.0) ** 2)))
 
@@ -624,39 +629,11 @@ def test_volume_injector_released_step_by_step_has_independent_parcels_in_2d():
     Measured on 64^2 over 3400 steps (8 seeds; ppc 4, 16, 64): 0.580, 0.290, 0.145, slopes
     -0.500 and -0.500. Here 32^2, 400 steps, 4 seeds: each RMS averages ~4000 cell errors, so
     it scatters by ~1.5 % and each slope by ~0.02; the band +-0.05 is 2.5 of those."""
-    nx, steps = 32, 400
-    px, py = FourierProfile(1.0, cos=(0.5,)), FourierProfile(1.0, sin=(0.5,))
-    edges = np.linspace(0.0, 1.0, nx + 1)
-    exact = np.outer(np.diff(px.cdf(edges)), np.diff(py.cdf(edges)))
-    errors = []
-    for ppc in (4, 16, 64):
-        sq = []
-        for seed in range(4):
-            injector = VolumeInjector(
-                x_range=(0.0, 1.0),
-                y_range=(0.0, 1.0),
-                direction=(1.0, 1.0),
-                speed=0.0,
-                profile_x=px,
-                profile_y=py,
-                dim=2,
-                mass_flow_rate=1.0,
-                start=0.0,
-                duration=1.0,
-                size=Monodisperse(10e-6),
-                rho_l=RHO_L,
-                T=300.0,
-                n_parcels=ppc * nx * nx,
-                rng=np.random.default_rng(seed),
-                sampling="random",
-            )
-            batches = [injector.parcels_for_step(k / steps, 1.0 / steps) for k in range(steps)]
-            x = np.concatenate([b.x for b in batches])
-            y = np.concatenate([b.y for b in batches])
-            assert x.size == ppc * nx * nx  # every parcel released once, none lost
-            weights = np.full(x.size, 1.0 / x.size)
-            mass, _, _ = np.histogram2d(x, y, bins=(edges, edges), weights=weights)
-            sq.append(np.mean((mass / exact - 1.0) ** 2))
-        errors.append(math.sqrt(np.mean(sq)))
+    errors = [
+        math.sqrt(
+            np.mean([_volume_cell_error("random", ppc, 32, 400, seed) ** 2 for seed in range(4)])
+        )
+        for ppc in (4, 16, 64)
+    ]
     slopes = np.diff(np.log(errors)) / np.log(4.0)
     assert np.all(np.abs(slopes + 0.5) < 0.05), slopes
