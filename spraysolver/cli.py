@@ -239,14 +239,14 @@ def _campaign_run(args: argparse.Namespace) -> int:
     import time
 
     from spraysolver import outdir
-    from spraysolver.campaign.jobs import CAMPAIGN_NC, jobs_of
+    from spraysolver.campaign.jobs import CAMPAIGN_NC
     from spraysolver.campaign.runner import (
         CampaignInterrupted,
         Progress,
         default_workers,
         run_campaign,
     )
-    from spraysolver.campaign.schema import load_campaign
+    from spraysolver.campaign.schema import load_campaign, run_count
     from spraysolver.case.errors import BadInput
     from spraysolver.threads import thread_limit, thread_limit_source
 
@@ -267,7 +267,7 @@ def _campaign_run(args: argparse.Namespace) -> int:
     threads = None if threads == "auto" else threads
     workers = args.workers or default_workers(threads)
     t0 = time.perf_counter()
-    progress = Progress(len(jobs_of(campaign, case_dir, out)))
+    progress = Progress(run_count(campaign))  # an adaptive rule's levels included
     try:
         results = run_campaign(
             campaign,

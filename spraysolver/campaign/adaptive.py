@@ -22,7 +22,31 @@ not average down):
 
     ppc(dx) = C dx^alpha / sigma*(dx)^2.
 
-Each fit uses all measured levels. The decisions are a function of the completed
+Each fit uses all measured levels.
+
+With ``pilot = "NAME"`` (a non-adaptive rule of the campaign run on all of this rule's levels,
+typically ``fixed-per-cell``), the next level is predicted from the pilot's own step to it
+instead of the fit: the spread law can change between two meshes (in the 1D injected spray its
+``alpha`` at a fixed number of parcels per cell jumps from 0.15 on 16-64 cells to 0.65 on
+64-128), and no fit of the levels before can see that. The pilot's runs are cheap, all run
+before the adaptive levels, and measure the law at the next mesh directly:
+
+    sigma(dx', ppc') = sigma_k (sigma_p'/sigma_p)(ppc_p'/ppc_p)^(1/2) (ppc_k/ppc')^(1/2)
+
+(``k`` the rule's last measured level, ``p`` and ``p'`` the pilot's spreads and parcels per
+cell at ``dx`` and ``dx'``), so that
+
+    ppc' = ppc_k (sigma_p'/sigma_p)^2 (ppc_p'/ppc_p) (sigma_k / sigma*(dx'))^2.
+
+It assumes the law separates as ``C(dx) ppc^-gamma`` with ``gamma = 1`` over the step: a
+spread that falls like ``ppc^-0.4`` (``gamma = 0.8``) puts each level about ``(1 - gamma)/2
+log(ppc'/ppc_k)`` (in ``log sigma``) above its aim, which the steering only partly makes
+up. On synthetic laws with 7 % scatter per level (``tests/unit/test_adaptive.py``) the
+pilot's step removes the miss a changing law causes (mean order 1.07 without it, 1.00 with
+it, for the 1D injected spray's jump) at the price of more scatter where the law does not
+change.
+
+The decisions are a function of the completed
 runs' files only: a resumed campaign, on any executor, decides the same parcels, and its
 completed levels are reused. The runs of a decided level are ``fixed-total`` runs of the
 decided parcels per source; ``campaign.nc`` records them as ``n_parcels_target``.
@@ -58,13 +82,13 @@ class Measured:
 
 @dataclass(frozen=True)
 class Decision:
-    """The parcels per cell of the next level, the target spread and the ``alpha`` used
-    (``alpha_fitted`` false while it is assumed)."""
+    """The parcels per cell of the next level, the target spread, the ``alpha`` used and
+    where it came from (``basis``: fitted, assumed, or the pilot's step)."""
 
     ppc: float
     sigma_target: float
     alpha: float
-    alpha_fitted: bool
+    basis: str
 
 
 def target_order(rule: ParcelRule, first: Measured, dx_finest: float) -> float:
@@ -75,7 +99,13 @@ def target_order(rule: ParcelRule, first: Measured, dx_finest: float) -> float:
     return math.log(first.sigma / rule.error) / math.log(first.dx / dx_finest)
 
 
-def decide(measured: list[Measured], order: float, dx_levels: list[float], steer: bool) -> Decision:
+def decide(
+    measured: list[Measured],
+    order: float,
+    dx_levels: list[float],
+    steer: bool,
+    pilot: tuple[Measured, Measured] | None = None,
+) -> Decision:
     """The parcels per cell of the level after the ``len(measured)`` measured ones
     (``dx_levels``: the cell sizes of all the rule's levels, coarsest first).
 
@@ -84,10 +114,11 @@ def decide(measured: list[Measured], order: float, dx_levels: list[float], steer
     the least-squares slope over all levels, the spread order the report gives, is
     ``order``: with ``r_i = log(sigma_i / sigma*_i)`` of the measured levels and the slope
     weights ``c_k = (x_k - x_m) / sum (x - x_m)^2`` (``x = log dx``), ``rho = -sum_i c_i
-    r_i / sum_(j to come) c_j``. The parcels then come from the spread model fitted to
-    the measured levels (module docstring).
+    r_i / sum_(j to come) c_j``. The parcels then come from the pilot's step (``pilot``:
+    its spreads at the last measured level and the next) or else from the spread model
+    fitted to the measured levels (module docstring).
     """
-    first = measured[0]
+    first, last = measured[0], measured[-1]
     dx_next = dx_levels[len(measured)]
     x_all = np.log(dx_levels)
     c = (x_all - x_all.mean()) / np.sum((x_all - x_all.mean()) ** 2)
@@ -98,15 +129,20 @@ def decide(measured: list[Measured], order: float, dx_levels: list[float], steer
         r = np.log([m.sigma for m in measured]) - np.log(line[:k])
         rho = -float(c[:k] @ r) / float(c[k:].sum())
     target = float(line[k]) * math.exp(rho)
+    if pilot is not None:
+        now, following = pilot
+        law = (following.sigma / now.sigma) ** 2 * (following.ppc / now.ppc)
+        ppc = last.ppc * law * (last.sigma / target) ** 2
+        alpha = math.log(law) / math.log(dx_next / last.dx)
+        return Decision(ppc, target, alpha, "the pilot's step")
     model = spread.fit(
         np.array([m.dx for m in measured]),
         np.array([m.ppc for m in measured]),
         np.array([m.sigma for m in measured]),
         gamma=1.0,
     )
-    ppc = model.ppc(dx_next, target)
-    alpha, fitted = model.alpha, model.alpha_fitted
-    return Decision(ppc, target, alpha, fitted)
+    basis = "fitted" if model.alpha_fitted else "assumed, one level measured"
+    return Decision(model.ppc(dx_next, target), target, model.alpha, basis)
 
 
 ROUNDOFF = 1e-10
@@ -115,8 +151,8 @@ do not change the metric (a spray without a sampled quantity), and no parcel num
 
 
 def level_spread(rule: ParcelRule, campaign: Campaign, jobs: list[Job]) -> tuple[float, float]:
-    """The spread of the rule's metric over the seeds of one level (``metrics.cell_spread``)
-    and the norm of their mean, its scale."""
+    """The spread of the rule's metric over the seeds of one level's ``jobs`` (of this rule
+    or its pilot; ``metrics.cell_spread``) and the norm of their mean, its scale."""
     metric = next(m for m in campaign.metric if m.name == rule.metric)
     samples = []
     for job in jobs:
@@ -127,6 +163,12 @@ def level_spread(rule: ParcelRule, campaign: Campaign, jobs: list[Job]) -> tuple
                 samples.append(np.asarray(ds[metric.series].values, float))
     scale = metrics.norm(np.mean(samples, axis=0), metric.norm)
     return metrics.cell_spread(samples, metric.norm), scale
+
+
+def parcels_target(job: Job) -> float:
+    """The parcels a run was set to inject and seed, all sources (``n_parcels_target``)."""
+    with open_fields(job.out_dir) as ds:
+        return float(ds.attrs["n_parcels_target"])
 
 
 class AdaptiveRules:
@@ -183,43 +225,33 @@ class AdaptiveRules:
             nx = max(decided)
             if nx == levels[-1]:
                 continue
-            mine = [j for j in jobs if j.group == "runs" and j.rule == rule.name and j.nx == nx]
-            statuses = [results[j.label].status if j.label in results else "" for j in mine]
-            if "" in statuses:
-                continue  # not run yet
-            if any(s not in DONE for s in statuses):
-                bad = sum(s not in DONE for s in statuses)
-                self.stopped.add(rule.name)
-                self.note(
-                    f"adaptive rule {rule.name}: {bad} of {len(mine)} runs at nx = {nx} did "
-                    "not complete, so its next levels cannot be decided; rerun the campaign "
-                    "to retry them"
-                )
-                continue
-            sigma, scale = level_spread(rule, self.campaign, mine)
-            if not sigma > ROUNDOFF * scale:
-                self.stopped.add(rule.name)
-                self.note(
-                    f"adaptive rule {rule.name}: the {rule.metric} spread at nx = {nx} is "
-                    f"{sigma:.3g}, round-off against its mean {scale:.3g}: the seeds do not "
-                    "change this metric, so no parcel number steers it and the next levels are"
-                    " not run; give the case a sampled quantity (sizes, directions) or steer"
-                    " another metric"
-                )
-                continue
-            measured = self.measured[rule.name]
-            measured.append(Measured(self.length / nx, self.ppc(nx, decided[nx]), sigma))
             following = levels[levels.index(nx) + 1]
+            steps = [(rule.name, nx)]
+            if rule.pilot is not None:
+                steps += [(rule.pilot, nx), (rule.pilot, following)]
+            measures: list[Measured | None] = []
+            for name, at in steps:
+                measures.append(self.level(rule, name, at, jobs, results))
+                if measures[-1] is None:
+                    break
+            if measures[-1] is None:
+                continue  # not run yet, or stopped (with a note)
+            own, *pilot = measures
+            measured = self.measured[rule.name]
+            measured.append(own)
             order = target_order(rule, measured[0], self.length / levels[-1])
             dx_levels = [self.length / n for n in levels]
-            d = decide(measured, order, dx_levels, steer=rule.order is not None)
+            pair = (pilot[0], pilot[1]) if pilot else None
+            d = decide(measured, order, dx_levels, steer=rule.order is not None, pilot=pair)
             n_per_source = d.ppc * self.cells(following) / self.sources
             decided[following] = n_per_source
             progressed = True
-            how = "fitted" if d.alpha_fitted else "assumed, one level measured"
+            how = d.basis
+            if pilot:
+                how += f" {rule.pilot} at nx = {nx} -> {following}"
             line = (
-                f"adaptive rule {rule.name}: {rule.metric} spread {sigma:.4g} at nx = {nx}; "
-                f"alpha = {d.alpha:.3g} ({how}); nx = {following} gets "
+                f"adaptive rule {rule.name}: {rule.metric} spread {measured[-1].sigma:.4g} at "
+                f"nx = {nx}; alpha = {d.alpha:.3g} ({how}); nx = {following} gets "
                 f"{n_per_source * self.sources:.6g} parcels ({d.ppc:.4g} per cell) for the "
                 f"target spread {d.sigma_target:.4g} (order {order:.3g})"
             )
@@ -227,3 +259,40 @@ class AdaptiveRules:
                 line += "; warning: fewer than one parcel per cell"
             self.note(line)
         return progressed
+
+    def level(
+        self, rule: ParcelRule, name: str, nx: int, jobs: list[Job], results: dict[str, JobResult]
+    ) -> Measured | None:
+        """The measured spread of rule ``name`` (``rule`` itself or its pilot) at ``nx`` in the
+        metric ``rule`` steers, or ``None`` while its seeds have not all run; stops ``rule``
+        (with a note) when some failed or the spread is round-off."""
+        mine = [j for j in jobs if j.group == "runs" and j.rule == name and j.nx == nx]
+        statuses = [results[j.label].status if j.label in results else "" for j in mine]
+        if "" in statuses:
+            return None  # not run yet
+        whose = "its" if name == rule.name else f"its pilot {name}'s"
+        if any(s not in DONE for s in statuses):
+            bad = sum(s not in DONE for s in statuses)
+            self.stopped.add(rule.name)
+            self.note(
+                f"adaptive rule {rule.name}: {bad} of {len(mine)} of {whose} runs at nx = {nx}"
+                " did not complete, so its next levels cannot be decided; rerun the campaign "
+                "to retry them"
+            )
+            return None
+        sigma, scale = level_spread(rule, self.campaign, mine)
+        if not sigma > ROUNDOFF * scale:
+            self.stopped.add(rule.name)
+            self.note(
+                f"adaptive rule {rule.name}: the {rule.metric} spread of {whose} runs at nx = "
+                f"{nx} is {sigma:.3g}, round-off against its mean {scale:.3g}: the seeds do not"
+                " change this metric, so no parcel number steers it and the next levels are"
+                " not run; give the case a sampled quantity (sizes, directions) or steer"
+                " another metric"
+            )
+            return None
+        if name == rule.name:
+            ppc = self.ppc(nx, self.decided[name][nx])
+        else:
+            ppc = parcels_target(mine[0]) / self.cells(nx)
+        return Measured(self.length / nx, ppc, sigma)

@@ -147,7 +147,12 @@ refits `sigma^2 = C dx^alpha / ppc` to the rule's own levels measured so far (`a
 assumed while only one is; along one rule's levels `gamma` below cannot be told from
 `alpha`, and the effective `alpha` is what the next level on the same line needs), and
 gives the next level the parcels that keep the least-squares spread order at `P` (or that
-reach the spread `E` at the finest level). It prints its plan and each
+reach the spread `E` at the finest level). With `pilot = "NAME"`, a non-adaptive rule run
+on all of its levels (a cheap `fixed-per-cell` rule), the next level is predicted from the
+pilot's own step to that mesh instead of the fit, `sigma' = sigma (sigma_p'/sigma_p)
+(ppc_p'/ppc_p)^(1/2) (ppc/ppc')^(1/2)`: a spread law that changes between the last measured
+mesh and the next is then seen before the parcels are chosen (the fit cannot see it), at the
+price of the pilot's scatter in each decision. It prints its plan and each
 decision; `campaign.nc` records the parcels of every level (`n_parcels_target`) and the `b`
 they amount to. The decisions depend on the run files
 only, so a resumed campaign decides the same on any executor and reuses what completed.

@@ -138,6 +138,11 @@ class ParcelRule(_RuleKeys):
         description="spread of metric wanted at the finest level, instead of order (metric "
         "units); adaptive only",
     )
+    pilot: str | None = Field(
+        None,
+        description="a non-adaptive rule run on all of this rule's levels whose step to each "
+        "next level predicts it (campaign.adaptive); adaptive only",
+    )
     expected_order: Positive | None = Field(
         None,
         description="order the rule is built for, shown as the report's theory (e.g. the "
@@ -263,7 +268,8 @@ RULES = (
     "`exponent` is for rule `power` only (and required there), `order` for `target-order`"
     " and `adaptive`; `expected_order` for `power` only.",
     "An `adaptive` rule names one of the campaign's metrics in `metric`, takes exactly one of"
-    " `order` and `error`, and needs `seeds` >= 2.",
+    " `order` and `error`, and needs `seeds` >= 2; its `pilot`, if given, names a"
+    " non-adaptive rule that runs on all of its levels.",
     "`set` keys must not be `mesh.nx`, `mesh.ny` or `seed` (the campaign sets them).",
     "Every run the campaign implies (each rule at each level, and the reference) must be a"
     " valid case; a refusal names the campaign key that leads to it.",
@@ -428,7 +434,7 @@ def _check_rule_kind(campaign: Campaign, rule: ParcelRule, key: str) -> None:
     """The keys only an adaptive rule takes (``metric``, ``error``; ``order`` or ``error``
     required) and ``expected_order``, for ``power`` only."""
     adaptive = rule.rule == ADAPTIVE
-    for name in ("metric", "error"):
+    for name in ("metric", "error", "pilot"):
         if getattr(rule, name) is not None and not adaptive:
             raise ConfigError("", f"{key}.{name}", f'only allowed when rule = "{ADAPTIVE}"')
     if rule.expected_order is not None and rule.rule != "power":
@@ -453,6 +459,20 @@ def _check_rule_kind(campaign: Campaign, rule: ParcelRule, key: str) -> None:
             "seeds",
             f"an adaptive rule measures a spread over seeds: needs >= 2 (got {campaign.seeds})",
         )
+    if rule.pilot is not None:
+        others = {r.name: r for r in campaign.rule if r.rule != ADAPTIVE}
+        pilot = others.get(rule.pilot)
+        own = rule.levels or campaign.levels
+        runs_on = [] if pilot is None else pilot.levels or campaign.levels
+        if pilot is None or not set(own) <= set(runs_on):
+            got = "" if pilot is None else f", which runs on {toml_value(runs_on)}"
+            raise ConfigError(
+                "",
+                f"{key}.pilot",
+                f"must name a non-adaptive rule of the campaign ({toml_value(sorted(others))}) "
+                f"that runs on all of this rule's levels {toml_value(own)} (got "
+                f"{toml_value(rule.pilot)}{got})",
+            )
 
 
 def _check_metrics(campaign: Campaign, base: Any) -> None:

@@ -457,14 +457,12 @@ ADAPTIVE = edit(
 """CAMPAIGN on three levels with its second rule adaptive, steering the spread of Yv_L1."""
 
 
-def _spread_of(out: Path, nx: int) -> float:
-    """The L1 norm of the per-cell std over the two seeds of the adaptive rule's level,
-    read from the runs' files (an independent reading of what the rule measures)."""
+def _spread_of(out: Path, nx: int, rule: str = "adapt") -> float:
+    """The L1 norm of the per-cell std over the two seeds of a rule's level, read from the
+    runs' files (an independent reading of what the adaptive rule measures)."""
     fields = []
     for seed in (1, 2):
-        with xr.open_dataset(
-            out / "runs" / "adapt" / f"nx{nx}" / f"seed{seed}" / "fields.nc"
-        ) as ds:
+        with xr.open_dataset(out / "runs" / rule / f"nx{nx}" / f"seed{seed}" / "fields.nc") as ds:
             fields.append(ds["Y_vapor"].isel(time=-1).values)
     return float(np.mean(np.std(fields, axis=0, ddof=1)))
 
@@ -491,6 +489,8 @@ def test_an_adaptive_rule_decides_each_level_from_the_spread_before(tmp_path, ca
     # the spreads are read back from netCDF in double precision: the same numbers
     assert ppc[2] == pytest.approx(expected, rel=1e-9)
     assert printed.count("adaptive rule adapt:") == 3  # the plan and two decisions
+    # the progress counts the adaptive levels from the start, though they are not decided yet
+    assert printed.startswith("campaign: 14 runs\n") and "[14/14]" in printed
     assert f"alpha = {alpha:.3g} (fitted" in printed
     assert ds["expected_order"].sel(rule="adapt") == 1.0
     assert np.isnan(ds["expected_order"].sel(rule="b1"))
@@ -510,9 +510,47 @@ def test_an_adaptive_rule_decides_each_level_from_the_spread_before(tmp_path, ca
     assert "theory from adaptive rule: its target order" in capsys.readouterr().out
 
 
+def test_an_adaptive_rule_with_a_pilot_predicts_each_level_from_the_pilots_step(tmp_path, capsys):
+    text = ADAPTIVE.replace('metric = "Yv_L1"\n', 'metric = "Yv_L1"\npilot = "b1"\n')
+    path, out = write(tmp_path, text), tmp_path / "out"
+    assert cli.main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    ds = _data(out / "campaign.nc")
+    ppc = ds["n_parcels_target"].sel(rule="adapt").values / np.array([16, 32, 64])
+    pilot = ds["n_parcels_target"].sel(rule="b1").values / np.array([16, 32, 64])
+    s = {nx: _spread_of(out, nx) for nx in (16, 32)}
+    p = {nx: _spread_of(out, nx, "b1") for nx in (16, 32, 64)}
+
+    def law(a: int, b: int) -> float:  # the pilot's step: sigma^2 ppc from nx = a to b
+        i, j = [16, 32, 64].index(a), [16, 32, 64].index(b)
+        return (p[b] / p[a]) ** 2 * pilot[j] / pilot[i]
+
+    # the second level: the target s16/2 on the line of order 1 (nothing to steer yet), the
+    # parcels that put the own spread there if it changes as the pilot's did
+    assert ppc[1] == pytest.approx(ppc[0] * law(16, 32) * 4, rel=1e-9)
+    # the third: the target steered by the second level's miss, from the second level
+    x = np.log([1 / 16, 1 / 32, 1 / 64])
+    c = (x - x.mean()) / np.sum((x - x.mean()) ** 2)
+    target = s[16] / 4 * np.exp(-c[1] * np.log(s[32] / (s[16] / 2)) / c[2])
+    assert ppc[2] == pytest.approx(ppc[1] * law(32, 64) * (s[32] / target) ** 2, rel=1e-9)
+    alpha = np.log(law(32, 64)) / np.log(0.5)
+    assert f"alpha = {alpha:.3g} (the pilot's step b1 at nx = 32 -> 64)" in printed
+    # resumed: the same decisions from the same files
+    assert cli.main(["campaign", "run", str(path), "--out", str(out), "--workers", "2"]) == 0
+    assert "(0 run, 14 done before, 0 failed)" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize(
     ("change", "key", "words"),
     [
+        (('metric = "Yv_L1"', 'metric = "Yv_L1"\npilot = "nope"'), "rule[1].pilot", '["b1"]'),
+        (('metric = "Yv_L1"', 'metric = "Yv_L1"\npilot = "adapt"'), "rule[1].pilot", "non-"),
+        (
+            ('metric = "Yv_L1"', 'metric = "Yv_L1"\npilot = "b1"'),
+            "rule[1].pilot",
+            "which runs on [16, 32]",
+        ),
+        (('metric = "Yv_L1"', 'metric = "Yv_L1"'), "rule[0].pilot", "adaptive"),
         (('metric = "Yv_L1"', 'metric = "nope"'), "rule[1].metric", "one of the metrics"),
         (("order = 1.0\n", ""), "rule[1].order", "exactly one of order and error"),
         (("order = 1.0\n", "order = 1.0\nerror = 1e-3\n"), "rule[1].order", "exactly one"),
@@ -522,6 +560,14 @@ def test_an_adaptive_rule_decides_each_level_from_the_spread_before(tmp_path, ca
 )
 def test_bad_adaptive_rules_are_one_line(tmp_path, capsys, change, key, words):
     text = ADAPTIVE.replace(*change)
+    if "which runs on" in words:  # the pilot leaves out the adaptive rule's finest level
+        text = text.replace(
+            "exponent = 1.0\nn_ref = 64", "exponent = 1.0\nlevels = [16, 32]\nn_ref = 64"
+        )
+    if key == "rule[0].pilot":  # a pilot key on a rule that is not adaptive
+        text = text.replace(
+            "exponent = 1.0\nn_ref = 64", 'exponent = 1.0\npilot = "b1"\nn_ref = 64'
+        )
     path = write(tmp_path, text)
     assert cli.main(["campaign", "run", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
