@@ -87,13 +87,27 @@ def threads_for(pieces: int) -> Iterator[int]:
         _chosen[0] = before
 
 
-def run_pieces(kernel: Callable, pieces: int, *args, tasks_per_thread: int = 1) -> None:
+LIGHT_ITEMS = 65536
+"""Cells or parcels a *light* kernel (a few ns per item: copies, conversions, gathers,
+boundary checks) needs per thread before a second thread pays: handing a range to another
+thread costs 40-60 us here. Measured on the 2-core machine: the primitives of 128 x 64
+cells take 23 us on one thread and 91 us on two, of 256^2 193 and 222 us, of 512^2 533 and
+311 us. Light kernels pass ``grain`` to ``run_pieces`` so that each thread gets at least
+this many items."""
+
+
+def run_pieces(
+    kernel: Callable, pieces: int, *args, tasks_per_thread: int = 1, grain: int = 1
+) -> None:
     """``kernel(*args, first, end)`` over the pieces ``0 .. pieces - 1``, cut into
-    contiguous ranges, on ``threads()`` threads (this one among them): each thread takes the
-    next range not yet taken until none is left, so with ``tasks_per_thread`` above 1 a
-    thread that is done early helps with the rest (for pieces of uneven cost). An exception
-    in any range is raised here, after every thread has stopped."""
-    n = min(threads(), pieces)
+    contiguous ranges, on ``threads()`` threads (this one among them), but no more than
+    ``pieces // grain`` (``grain``: the fewest pieces worth a thread, see ``LIGHT_ITEMS``):
+    each thread takes the next range not yet taken until none is left, so with
+    ``tasks_per_thread`` above 1 a thread that is done early helps with the rest (for
+    pieces of uneven cost). An exception in any range is raised here, after every thread
+    has stopped. The pieces write their own results, so the thread count never changes
+    them."""
+    n = min(threads(), max(1, pieces // grain))
     if n <= 1:
         if pieces > 0:
             kernel(*args, 0, pieces)

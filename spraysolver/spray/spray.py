@@ -28,7 +28,7 @@ from spraysolver.spray.parcels import (
     Tally,
     droplet_mass,
 )
-from spraysolver.threads import run_pieces
+from spraysolver.threads import LIGHT_ITEMS, run_pieces
 
 _PI6 = math.pi / 6.0
 
@@ -145,7 +145,7 @@ class Spray:
             if n:
                 self.add(batch)
                 rho = np.empty(n)
-                run_pieces(parcel_densities, n, batch.T, self.fuel_params, rho)
+                run_pieces(parcel_densities, n, batch.T, self.fuel_params, rho, grain=LIGHT_ITEMS)
                 m = batch.count * droplet_mass(batch.d, rho)
                 sums = (np.sum(batch.count), np.sum(m), m @ batch.u, m @ batch.v, m @ batch.T)
                 self.injected.values += (n, *sums)
@@ -166,7 +166,8 @@ class Spray:
     def densities(self) -> np.ndarray:
         """Liquid density of every parcel at its temperature (kg m-3)."""
         out = np.empty(self.parcels.n)
-        run_pieces(parcel_densities, self.parcels.n, self.parcels.T, self.fuel_params, out)
+        n, fuel = self.parcels.n, self.fuel_params
+        run_pieces(parcel_densities, n, self.parcels.T, fuel, out, grain=LIGHT_ITEMS)
         return out
 
     def totals(self) -> tuple[float, float, float, float]:
