@@ -6,7 +6,12 @@ the measured per-cell spreads of all rules on the levels before ``k``, and each 
 measured spread at level ``k`` (at the parcels it used there) is compared with the 95 %
 prediction band. Prints one line per prediction and the fraction covered.
 
-    python benchmarks/spread_bands.py DIR [DIR ...]
+With ``--pilot RULE`` the fit for level ``k`` also holds RULE's spread at level ``k``, and
+only the other rules are predicted: the band a user's ``campaign plan`` gives for a level
+the pilot has already run (a law that changes between the last two meshes is then in the
+fit, not beyond it).
+
+    python benchmarks/spread_bands.py DIR [DIR ...] [--pilot RULE]
 """
 
 from __future__ import annotations
@@ -22,8 +27,11 @@ from spraysolver.analysis.convergence import metric_names
 from spraysolver.campaign import spread
 
 
-def predictions(directory: Path) -> list[tuple[str, str, int, float, float, float]]:
-    """``(metric, rule, nx, measured, low, high)`` of every next-level prediction."""
+def predictions(
+    directory: Path, pilot: str | None = None
+) -> list[tuple[str, str, int, float, float, float]]:
+    """``(metric, rule, nx, measured, low, high)`` of every next-level prediction (with
+    ``pilot``'s spread at that level in the fit, when given)."""
     found = []
     with xr.open_dataset(directory / "campaign.nc") as ds:
         ds.load()
@@ -37,6 +45,8 @@ def predictions(directory: Path) -> list[tuple[str, str, int, float, float, floa
         for k in range(2, len(nx)):
             before = np.zeros_like(sigma, bool)
             before[:, :k] = True
+            if pilot is not None:
+                before[rules.index(pilot), k] = True
             try:
                 model = spread.fit(
                     np.broadcast_to(dx, sigma.shape)[before], ppc[before], sigma[before]
@@ -44,7 +54,7 @@ def predictions(directory: Path) -> list[tuple[str, str, int, float, float, floa
             except ValueError:
                 continue
             for r, rule in enumerate(rules):
-                if np.isfinite(sigma[r, k]) and sigma[r, k] > 0:
+                if rule != pilot and np.isfinite(sigma[r, k]) and sigma[r, k] > 0:
                     low, high = model.band(float(dx[k]), float(ppc[r, k]))
                     if np.isfinite(low):
                         found.append((metric, rule, int(nx[k]), float(sigma[r, k]), low, high))
@@ -54,10 +64,11 @@ def predictions(directory: Path) -> list[tuple[str, str, int, float, float, floa
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dirs", type=Path, nargs="+", metavar="DIR")
+    parser.add_argument("--pilot", help="a rule whose spread at the predicted level is fitted")
     args = parser.parse_args(argv)
     inside = []
     for directory in args.dirs:
-        for metric, rule, nx, measured, low, high in predictions(directory):
+        for metric, rule, nx, measured, low, high in predictions(directory, args.pilot):
             hit = low <= measured <= high
             inside.append(hit)
             print(
