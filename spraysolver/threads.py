@@ -87,13 +87,17 @@ def threads_for(pieces: int) -> Iterator[int]:
         _chosen[0] = before
 
 
-LIGHT_ITEMS = 65536
-"""Cells or parcels a *light* kernel (a few ns per item: copies, conversions, gathers,
-boundary checks) needs per thread before a second thread pays: handing a range to another
-thread costs 40-60 us here. Measured on the 2-core machine: the primitives of 128 x 64
-cells take 23 us on one thread and 91 us on two, of 256^2 193 and 222 us, of 512^2 533 and
-311 us. Light kernels pass ``grain`` to ``run_pieces`` so that each thread gets at least
-this many items."""
+LIGHT_CELLS = 65536
+"""Cells a light gas kernel (a few ns per cell: the ``U0`` copy, the primitives, the sum of
+the deposition windows) needs per thread before a second thread pays: handing a range to
+another thread costs 40-60 us here (an empty ``run_pieces``: 1.2 us on one thread, 40 us on
+two). Measured on the 2-core machine: the primitives of 128 x 64 cells take 23 us on one
+thread and 91 us on two, of 256^2 193 and 222 us, of 512^2 533 and 311 us."""
+LIGHT_PARCELS = 8192
+"""Parcels a light parcel kernel (the boundary pass, the liquid densities, the sort's
+gathers and cell search) needs per thread: the boundary part of a step costs about 17 ns per
+parcel (0.29 ms for 16,384 parcels on one thread), so a second thread saves more than a
+hand-off from about 6,000 parcels each."""
 
 
 def run_pieces(
@@ -101,7 +105,7 @@ def run_pieces(
 ) -> None:
     """``kernel(*args, first, end)`` over the pieces ``0 .. pieces - 1``, cut into
     contiguous ranges, on ``threads()`` threads (this one among them), but no more than
-    ``pieces // grain`` (``grain``: the fewest pieces worth a thread, see ``LIGHT_ITEMS``):
+    ``pieces // grain`` (``grain``: the fewest pieces worth a thread, see ``LIGHT_CELLS``):
     each thread takes the next range not yet taken until none is left, so with
     ``tasks_per_thread`` above 1 a thread that is done early helps with the rest (for
     pieces of uneven cost). An exception in any range is raised here, after every thread

@@ -57,7 +57,7 @@ from spraysolver.gas.models import (
 from spraysolver.grid import Grid
 from spraysolver.jit import kernel
 from spraysolver.spray.models import BYTES_PER_PARCEL, WALL
-from spraysolver.threads import LIGHT_ITEMS, run_pieces
+from spraysolver.threads import LIGHT_PARCELS, run_pieces
 
 SORT_BYTES_PER_PARCEL = 16
 """Transient memory of ``Parcels.sort_by_cell``: the int64 permutation and one float64 scratch."""
@@ -328,7 +328,7 @@ class Parcels:
             bounds,
             codes,
             grid.dim,
-            grain=LIGHT_ITEMS,
+            grain=LIGHT_PARCELS,
         )
 
     # ------------------------------------------------------------------ cells
@@ -355,7 +355,7 @@ class Parcels:
             grid.y0,
             grid.dy,
             grid.ny if grid.dim == 2 else 1,
-            grain=LIGHT_ITEMS,
+            grain=LIGHT_PARCELS,
         )
         return self.cell
 
@@ -377,7 +377,7 @@ class Parcels:
 
 def _permute(a: np.ndarray, perm: np.ndarray, scratch: np.ndarray) -> None:
     """``a[:] = a[perm]`` through ``scratch`` (no allocation; the gather on the threads)."""
-    run_pieces(_gather, perm.size, a, perm, scratch, grain=LIGHT_ITEMS)
+    run_pieces(_gather, perm.size, a, perm, scratch, grain=LIGHT_PARCELS)
     a[:] = scratch
 
 

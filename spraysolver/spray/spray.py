@@ -28,7 +28,7 @@ from spraysolver.spray.parcels import (
     Tally,
     droplet_mass,
 )
-from spraysolver.threads import LIGHT_ITEMS, run_pieces
+from spraysolver.threads import LIGHT_PARCELS, run_pieces
 
 _PI6 = math.pi / 6.0
 
@@ -145,7 +145,7 @@ class Spray:
             if n:
                 self.add(batch)
                 rho = np.empty(n)
-                run_pieces(parcel_densities, n, batch.T, self.fuel_params, rho, grain=LIGHT_ITEMS)
+                run_pieces(parcel_densities, n, batch.T, self.fuel_params, rho, grain=LIGHT_PARCELS)
                 m = batch.count * droplet_mass(batch.d, rho)
                 sums = (np.sum(batch.count), np.sum(m), m @ batch.u, m @ batch.v, m @ batch.T)
                 self.injected.values += (n, *sums)
@@ -167,7 +167,7 @@ class Spray:
         """Liquid density of every parcel at its temperature (kg m-3)."""
         out = np.empty(self.parcels.n)
         n, fuel = self.parcels.n, self.fuel_params
-        run_pieces(parcel_densities, n, self.parcels.T, fuel, out, grain=LIGHT_ITEMS)
+        run_pieces(parcel_densities, n, self.parcels.T, fuel, out, grain=LIGHT_PARCELS)
         return out
 
     def totals(self) -> tuple[float, float, float, float]:

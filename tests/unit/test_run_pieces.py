@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from spraysolver.threads import LIGHT_ITEMS, run_pieces, set_threads, thread_limit, threads
+from spraysolver.threads import LIGHT_CELLS, run_pieces, set_threads, thread_limit, threads
 
 
 @pytest.fixture
@@ -32,11 +32,11 @@ def test_every_piece_runs_once(two_threads, pieces, grain):
     assert covered == list(range(pieces))
 
 
-@pytest.mark.parametrize("pieces", [LIGHT_ITEMS - 1, 2 * LIGHT_ITEMS - 1])
+@pytest.mark.parametrize("pieces", [LIGHT_CELLS - 1, 2 * LIGHT_CELLS - 1])
 def test_work_below_two_grains_stays_on_the_calling_thread(two_threads, pieces):
     # fewer than 2 grains of pieces: one thread (this one), one range, no hand-off to pay
     seen: list = []
-    run_pieces(record, pieces, seen, tasks_per_thread=4, grain=LIGHT_ITEMS)
+    run_pieces(record, pieces, seen, tasks_per_thread=4, grain=LIGHT_CELLS)
     assert seen == [(threading.get_ident(), 0, pieces)]
 
 
@@ -44,6 +44,6 @@ def test_two_grains_are_cut_for_two_threads(two_threads):
     # at two grains the work is cut into 2 threads x 4 ranges (which thread takes which
     # range depends on timing; the ranges do not)
     seen: list = []
-    run_pieces(record, 2 * LIGHT_ITEMS, seen, tasks_per_thread=4, grain=LIGHT_ITEMS)
+    run_pieces(record, 2 * LIGHT_CELLS, seen, tasks_per_thread=4, grain=LIGHT_CELLS)
     ranges = sorted((first, end) for _, first, end in seen)
-    assert ranges == [(k * LIGHT_ITEMS // 4, (k + 1) * LIGHT_ITEMS // 4) for k in range(8)]
+    assert ranges == [(k * LIGHT_CELLS // 4, (k + 1) * LIGHT_CELLS // 4) for k in range(8)]
