@@ -270,22 +270,22 @@ class AdaptiveRules:
         statuses = [results[j.label].status if j.label in results else "" for j in mine]
         if "" in statuses:
             return None  # not run yet
-        whose = "its" if name == rule.name else f"its pilot {name}'s"
+        runs = "its runs" if name == rule.name else f"the runs of its pilot {name}"
         if any(s not in DONE for s in statuses):
             bad = sum(s not in DONE for s in statuses)
             self.stopped.add(rule.name)
             self.note(
-                f"adaptive rule {rule.name}: {bad} of {len(mine)} of {whose} runs at nx = {nx}"
-                " did not complete, so its next levels cannot be decided; rerun the campaign "
-                "to retry them"
+                f"adaptive rule {rule.name}: {bad} of {len(mine)} of {runs} at nx = {nx} did "
+                "not complete, so its next levels cannot be decided; rerun the campaign to "
+                "retry them"
             )
             return None
         sigma, scale = level_spread(rule, self.campaign, mine)
         if not sigma > ROUNDOFF * scale:
             self.stopped.add(rule.name)
             self.note(
-                f"adaptive rule {rule.name}: the {rule.metric} spread of {whose} runs at nx = "
-                f"{nx} is {sigma:.3g}, round-off against its mean {scale:.3g}: the seeds do not"
+                f"adaptive rule {rule.name}: the {rule.metric} spread of {runs} at nx = {nx} "
+                f"is {sigma:.3g}, round-off against its mean {scale:.3g}: the seeds do not"
                 " change this metric, so no parcel number steers it and the next levels are"
                 " not run; give the case a sampled quantity (sizes, directions) or steer"
                 " another metric"
