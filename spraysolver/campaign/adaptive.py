@@ -150,25 +150,23 @@ ROUNDOFF = 1e-10
 do not change the metric (a spray without a sampled quantity), and no parcel number steers it."""
 
 
-def level_spread(rule: ParcelRule, campaign: Campaign, jobs: list[Job]) -> tuple[float, float]:
+def level_spread(
+    rule: ParcelRule, campaign: Campaign, jobs: list[Job]
+) -> tuple[float, float, float]:
     """The spread of the rule's metric over the seeds of one level's ``jobs`` (of this rule
-    or its pilot; ``metrics.cell_spread``) and the norm of their mean, its scale."""
+    or its pilot; ``metrics.cell_spread``), the norm of their mean (its scale) and the
+    parcels the runs were set to (``n_parcels_target``, all sources)."""
     metric = next(m for m in campaign.metric if m.name == rule.metric)
     samples = []
     for job in jobs:
         with open_fields(job.out_dir) as ds:  # fields.nc and the files continuing it
+            parcels = float(ds.attrs["n_parcels_target"])
             if metric.field is not None:
                 samples.append(metrics.field_at(ds, metric.field, metric.time))
             else:
                 samples.append(np.asarray(ds[metric.series].values, float))
     scale = metrics.norm(np.mean(samples, axis=0), metric.norm)
-    return metrics.cell_spread(samples, metric.norm), scale
-
-
-def parcels_target(job: Job) -> float:
-    """The parcels a run was set to inject and seed, all sources (``n_parcels_target``)."""
-    with open_fields(job.out_dir) as ds:
-        return float(ds.attrs["n_parcels_target"])
+    return metrics.cell_spread(samples, metric.norm), scale, parcels
 
 
 class AdaptiveRules:
@@ -187,6 +185,9 @@ class AdaptiveRules:
         self.sources = len(base.spray.cloud) + len(base.spray.injector)
         self.rules = [r for r in campaign.rule if r.rule == ADAPTIVE]
         self.measured: dict[str, list[Measured]] = {r.name: [] for r in self.rules}
+        self.spreads: dict[tuple[str, str, int], Measured] = {}
+        """Measured levels by (adaptive rule, measured rule, nx): a pilot's level is the next
+        level of one decision and the current level of the next, read once."""
         self.stopped: set[str] = set()
         self.decided: Decided = {}
         for rule in self.rules:
@@ -266,6 +267,8 @@ class AdaptiveRules:
         """The measured spread of rule ``name`` (``rule`` itself or its pilot) at ``nx`` in the
         metric ``rule`` steers, or ``None`` while its seeds have not all run; stops ``rule``
         (with a note) when some failed or the spread is round-off."""
+        if (rule.name, name, nx) in self.spreads:
+            return self.spreads[rule.name, name, nx]
         mine = [j for j in jobs if j.group == "runs" and j.rule == name and j.nx == nx]
         statuses = [results[j.label].status if j.label in results else "" for j in mine]
         if "" in statuses:
@@ -280,7 +283,7 @@ class AdaptiveRules:
                 "retry them"
             )
             return None
-        sigma, scale = level_spread(rule, self.campaign, mine)
+        sigma, scale, parcels = level_spread(rule, self.campaign, mine)
         if not sigma > ROUNDOFF * scale:
             self.stopped.add(rule.name)
             self.note(
@@ -294,5 +297,6 @@ class AdaptiveRules:
         if name == rule.name:
             ppc = self.ppc(nx, self.decided[name][nx])
         else:
-            ppc = parcels_target(mine[0]) / self.cells(nx)
-        return Measured(self.length / nx, ppc, sigma)
+            ppc = parcels / self.cells(nx)
+        self.spreads[rule.name, name, nx] = Measured(self.length / nx, ppc, sigma)
+        return self.spreads[rule.name, name, nx]
