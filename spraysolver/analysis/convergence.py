@@ -157,6 +157,22 @@ class OrderInterval:
         return None
 
 
+def level_estimate(row: np.ndarray, statistic: str = "mean") -> tuple[float, float, int]:
+    """``y = log statistic`` of one level's seeds ``row`` (nan ones left out), its jackknife
+    variance ``v = (n - 1) / n sum_i (y(-i) - mean_i y(-i))^2`` made unbiased
+    (``STATISTICS``) and its degrees of freedom ``n - 1``; ``v`` is nan when the level has
+    too few seeds or a leave-one-out value is undefined."""
+    estimate, needed, unbiased = STATISTICS[statistic]
+    row = row[np.isfinite(row)]
+    if row.size < needed:
+        return math.nan, math.nan, row.size - 1
+    y, left_out = estimate(row)
+    if not (np.isfinite(y) and np.isfinite(left_out).all()):
+        return y, math.nan, row.size - 1
+    spread = np.sum((left_out - left_out.mean()) ** 2)
+    return y, float(unbiased(row.size) * (row.size - 1) / row.size * spread), row.size - 1
+
+
 def order_interval(dx: np.ndarray, rows: np.ndarray, statistic: str = "mean") -> OrderInterval:
     """The order of ``statistic`` of ``rows`` (levels x seeds) against ``dx``, with a
     studentized jackknife interval over seeds.
@@ -174,20 +190,15 @@ def order_interval(dx: np.ndarray, rows: np.ndarray, statistic: str = "mean") ->
     one to twenty smooth waves (``tests/unit/test_convergence_analysis.py``), where the
     percentile bootstrap it replaces gave 0.75-0.76 for spreads over 4 seeds.
     """
-    estimate, needed, unbiased = STATISTICS[statistic]
     levels, values, variances, dofs = [], [], [], []
     for k, row in enumerate(rows):
-        row = row[np.isfinite(row)]
-        if row.size < needed:
-            continue
-        y, left_out = estimate(row)
-        if not (np.isfinite(y) and np.isfinite(left_out).all()):
+        y, v, dof = level_estimate(row, statistic)
+        if not np.isfinite(v):
             continue
         levels.append(k)
         values.append(y)
-        spread = np.sum((left_out - left_out.mean()) ** 2)
-        variances.append(unbiased(row.size) * (row.size - 1) / row.size * spread)
-        dofs.append(row.size - 1)
+        variances.append(v)
+        dofs.append(dof)
     if len(levels) < 2:
         return OrderInterval(math.nan, math.nan, math.nan)
     x = np.log(dx[levels])

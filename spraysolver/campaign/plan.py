@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from spraysolver.analysis import convergence
 from spraysolver.campaign import cost, spread
 from spraysolver.campaign.jobs import CAMPAIGN_NC
 from spraysolver.case.errors import ConfigError
@@ -200,17 +201,40 @@ def plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def measured(ds: xr.Dataset, metric: str) -> dict[str, np.ndarray]:
+    """Every (rule, level) spread of ``metric`` in a ``campaign.nc``: arrays ``dx`` (m),
+    ``ppc``, ``sigma``, and the measurement variance of ``log sigma^2`` with its degrees of
+    freedom (``variance``, ``variance_dof``: four times the jackknife variance of ``log
+    sigma`` over the seeds, ``convergence.level_estimate``; nan without the seeds'
+    deviations), each of shape (rule, nx)."""
+    sigma = ds[f"{metric}_cell_std"].values
+    shape = sigma.shape
+    variance, dof = np.full(shape, np.nan), np.full(shape, np.nan)
+    deviation = f"{metric}_deviation"
+    if deviation in ds and ds[metric].attrs.get("norm") == "L2":
+        rows = np.asarray(ds[deviation].values, float)  # (rule, nx, seed)
+        for r in range(shape[0]):
+            for k in range(shape[1]):
+                _, v, n = convergence.level_estimate(rows[r, k], "spread")
+                variance[r, k], dof[r, k] = 4.0 * v, n
+    return {
+        "dx": np.broadcast_to(ds["dx"].values, shape),
+        "ppc": ds["n_parcels_target"].values / ds["n_cells"].values,
+        "sigma": sigma,
+        "variance": variance,
+        "variance_dof": dof,
+    }
+
+
 def fit_model(
     ds: xr.Dataset, metric: str, rules: list[str], gamma: float | None = None
 ) -> spread.SpreadModel:
     """The spread model of ``metric`` fitted to every measured level of ``rules`` (``gamma``
-    fixed if given)."""
-    dx, ppc, sigma = [], [], []
-    for rule in rules:
-        dx.append(ds["dx"].values)
-        ppc.append(ds["n_parcels_target"].sel(rule=rule).values / ds["n_cells"].values)
-        sigma.append(ds[f"{metric}_cell_std"].sel(rule=rule).values)
-    return spread.fit(np.concatenate(dx), np.concatenate(ppc), np.concatenate(sigma), gamma)
+    fixed if given), its bands floored by the spreads' measurement variance."""
+    names = [str(r) for r in ds["rule"].values]
+    rows = [names.index(rule) for rule in rules]
+    points = {key: value[rows] for key, value in measured(ds, metric).items()}
+    return spread.fit(gamma=gamma, **points)
 
 
 def _surely_positive(model: spread.SpreadModel) -> bool:
@@ -235,9 +259,14 @@ def assumptions(model: spread.SpreadModel) -> list[str]:
             " exponent and the plan is sure only along their own b; fit a second rule whose"
             " parcels grow differently (e.g. fixed-total beside fixed-per-cell) to measure gamma"
         )
-    if model.dof <= 0:
+    if model.dof <= 0 and not model.floor_dof > 0:
         said.append(
             "the fit has no residual degree of freedom, so the spreads below have no"
             " prediction band; measure another level or rule"
+        )
+    elif model.dof <= 0:
+        said.append(
+            "the fit has no residual degree of freedom: the bands below hold only the seeds'"
+            " scatter of the measured spreads, not how far the law bends beyond them"
         )
     return said

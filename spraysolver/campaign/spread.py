@@ -32,8 +32,20 @@ Prediction bands. The prediction of ``log sigma^2`` at a new point ``x0 = (1, lo
 ppc)`` has the variance ``s^2 (1 + x0' (X'X)^-1 x0)`` (``s^2`` the residual variance of the
 fit, which holds both the seed noise of the measured spreads and the model's misfit), and the
 95 % band is Student's t with the fit's residual degrees of freedom (Draper & Smith, *Applied
-Regression Analysis*, 3rd ed., section 3.1). A fit without residual degrees of freedom has no
-band.
+Regression Analysis*, 3rd ed., section 3.1).
+
+A pilot has few levels, and a residual variance from one or two degrees of freedom can come
+out far below the seed noise the spreads are known to carry: three levels that happen to lie
+on a line give a band a few per cent wide, which the next level's own seed noise alone
+leaves. So where the measurement variance ``v_i`` of each ``log sigma_i^2`` is known (its
+jackknife over the seeds, ``convergence.level_estimate``), the band uses ``s_eff^2 = max(s^2,
+v)``, ``v`` the mean of the ``v_i``: the next level is measured with the same seeds, so its
+spread carries at least that variance, and the fitted parameters at least what it implies.
+Student's t then takes the degrees of freedom of whichever of the two is used, for ``v`` the
+Welch-Satterthwaite ``(sum v_i)^2 / sum v_i^2 / (n_i - 1)``. A fit without residual degrees
+of freedom has a band only from ``v``. Under the model's own assumptions the floor makes the
+band conservative (``tests/unit/test_spread_model.py``: 0.95 without it, more with it); what
+it is for is the pilot whose few levels fit better than its seeds allow.
 """
 
 from __future__ import annotations
@@ -58,7 +70,9 @@ class SpreadModel:
     or when assumed); ``unscaled`` the covariance of the fitted ``(log C, alpha, gamma)``
     over the residual variance ``s2`` (zero rows and columns for assumed ones), ``dof`` the
     residual degrees of freedom, ``separable`` whether the points could have fitted
-    ``gamma`` (false when they lie on one line ``ppc ∝ dx^-b``)."""
+    ``gamma`` (false when they lie on one line ``ppc ∝ dx^-b``); ``floor`` the mean
+    measurement variance of the points' ``log sigma^2`` and ``floor_dof`` its degrees of
+    freedom (nan when not given: the band then rests on ``s2`` alone)."""
 
     C: float
     alpha: float
@@ -72,6 +86,8 @@ class SpreadModel:
     dof: int
     points: int
     separable: bool
+    floor: float = math.nan
+    floor_dof: float = math.nan
 
     def sigma(self, dx: float, ppc: float) -> float:
         """The modelled spread of a level of cell size ``dx`` (m) and ``ppc`` parcels per cell."""
@@ -82,14 +98,15 @@ class SpreadModel:
         return (self.C * dx**self.alpha / sigma**2) ** (1.0 / self.gamma)
 
     def band(self, dx: float, ppc: float, level: float = 0.95) -> tuple[float, float]:
-        """The ``level`` prediction band of the spread measured at ``(dx, ppc)``; ``(nan,
-        nan)`` when the fit has no residual degree of freedom."""
-        if self.dof <= 0 or not np.isfinite(self.s2):
+        """The ``level`` prediction band of the spread measured at ``(dx, ppc)``, on
+        ``max(s2, floor)`` (module docstring); ``(nan, nan)`` when neither is known."""
+        s2, dof = self.s2, self.dof
+        if self.floor_dof > 0 and not (dof > 0 and s2 >= self.floor):
+            s2, dof = self.floor, self.floor_dof
+        if not (dof > 0 and np.isfinite(s2)):
             return (math.nan, math.nan)
         x0 = np.array([1.0, math.log(dx), -math.log(ppc)])
-        half = stats.t.ppf(0.5 + level / 2, self.dof) * math.sqrt(
-            self.s2 * (1.0 + x0 @ self.unscaled @ x0)
-        )
+        half = stats.t.ppf(0.5 + level / 2, dof) * math.sqrt(s2 * (1.0 + x0 @ self.unscaled @ x0))
         centre = self.sigma(dx, ppc)
         return (centre * math.exp(-half / 2), centre * math.exp(half / 2))
 
@@ -110,17 +127,35 @@ class SpreadModel:
 
 
 def fit(
-    dx: np.ndarray, ppc: np.ndarray, sigma: np.ndarray, gamma: float | None = None
+    dx: np.ndarray,
+    ppc: np.ndarray,
+    sigma: np.ndarray,
+    gamma: float | None = None,
+    variance: np.ndarray | None = None,
+    variance_dof: np.ndarray | None = None,
 ) -> SpreadModel:
     """The spread model of the points where ``sigma`` is finite and positive.
 
     ``gamma`` given fixes it (the adaptive rule's effective law along its own levels);
     otherwise it is fitted when the points separate ``dx`` from ``ppc`` and assumed 1 when
-    they do not (module docstring)."""
+    they do not (module docstring). ``variance``, with ``variance_dof``, is the measurement
+    variance of each point's ``log sigma^2`` and its degrees of freedom: the floor of the
+    bands (``campaign.plan.measured`` gives both from a campaign's seeds)."""
     dx, ppc, sigma = (np.asarray(a, float).ravel() for a in (dx, ppc, sigma))
     ok = np.isfinite(sigma) & (sigma > 0) & np.isfinite(ppc) & (ppc > 0)
     if not ok.any():
         raise ValueError("no measured spread (needs 2 or more seeds)")
+    floor, floor_dof = math.nan, math.nan
+    if variance is not None:
+        v = np.asarray(variance, float).ravel()
+        n = np.asarray(variance_dof, float).ravel()
+        known = ok & np.isfinite(v) & (n > 0)
+        # one value per distinct point, as for the fit below
+        _, first = np.unique(np.column_stack([dx, ppc, sigma])[known], axis=0, return_index=True)
+        v, n = v[known][first], n[known][first]
+        if v.size and v.sum() > 0:
+            floor = float(v.mean())
+            floor_dof = float(v.sum() ** 2 / np.sum(v**2 / n))
     # the same level of two rules with the same parcels is the same runs (the same seeds):
     # one measurement, not two, or the fit would count a residual degree of freedom it has not
     points = np.unique(np.column_stack([dx[ok], ppc[ok], sigma[ok]]), axis=0)
@@ -163,6 +198,8 @@ def fit(
         dof=dof,
         points=int(x.size),
         separable=bool(separable),
+        floor=floor,
+        floor_dof=floor_dof,
     )
 
 

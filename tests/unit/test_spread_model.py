@@ -108,3 +108,53 @@ def test_the_same_runs_under_two_rules_count_once():
     model = spread.fit(dx, ppc, sigma)
     assert model.points == 3 and model.dof == 0
     assert np.isnan(model.band(DX[2], 64.0)).all()
+
+
+def seeds_spread(rng, sigma, seeds, cells):
+    """What a campaign measures of one level: the seeds' L2 deviations from their mean
+    (``M_deviation``) when each seed's field carries independent noise of sd ``sigma`` in
+    ``cells`` independent cells; ``cell_std^2 = sum D_s^2 / (n - 1)``."""
+    samples = sigma * rng.standard_normal((seeds, cells))
+    return np.sqrt(np.mean((samples - samples.mean(axis=0)) ** 2, axis=1))
+
+
+@pytest.mark.parametrize("levels", [2, 3])
+def test_bands_floored_by_the_seeds_variance_cover(levels):
+    # one fixed-per-cell rule measured on `levels` meshes (8 seeds, noise in 6 independent
+    # cells: the few degrees of freedom of a spatially correlated spread) predicts the next
+    # mesh. With 2 levels the fit (C, alpha; gamma assumed) has no residual degree of freedom
+    # and the band rests on the jackknife variance alone: it is then a true prediction interval
+    # (the measurement variance is the same on every level), so its coverage is 0.95 up to the
+    # jackknife's own bias; with 3 levels the floor only widens the residuals' band, so the
+    # coverage must be at least that. 2000 pilots: binomial sd 0.005, so 0.92 is 6 sd below
+    # 0.95. A floor of the variance of log sigma instead of log sigma^2 (a factor 4) would
+    # halve the first band's width and cover about 0.7. Measured when written: 0.952 (2
+    # levels; 0.715 with the factor-4 slip) and 0.966 (3 levels); without the floor the
+    # 2-level fit has no band and the 3-level bands cover 0.951.
+    from spraysolver.analysis.convergence import level_estimate
+
+    rng = np.random.default_rng(20261222)
+    alpha, C, ppc, seeds, cells = 0.4, 1e-3, 16.0, 8, 6
+    dx = DX[: levels + 1]
+    truth = law(C, alpha, 1.0, dx, ppc)
+    inside = []
+    for _ in range(2000):
+        sigma, variance, dof = [], [], []
+        for k in range(levels):
+            y, v, n = level_estimate(seeds_spread(rng, truth[k], seeds, cells), "spread")
+            sigma.append(np.exp(y))
+            variance.append(4 * v)
+            dof.append(n)
+        model = spread.fit(
+            dx[:levels],
+            np.full(levels, ppc),
+            np.array(sigma),
+            gamma=1.0,
+            variance=np.array(variance),
+            variance_dof=np.array(dof),
+        )
+        y, _, _ = level_estimate(seeds_spread(rng, truth[levels], seeds, cells), "spread")
+        low, high = model.band(dx[levels], ppc)
+        inside.append(low <= np.exp(y) <= high)
+    coverage = np.mean(inside)
+    assert 0.92 <= coverage <= (0.98 if levels == 2 else 0.995)
