@@ -9,9 +9,10 @@ prediction band. Prints one line per prediction and the fraction covered.
 With ``--pilot RULE`` the fit for level ``k`` also holds RULE's spread at level ``k``, and
 only the other rules are predicted: the band a user's ``campaign plan`` gives for a level
 the pilot has already run (a law that changes between the last two meshes is then in the
-fit, not beyond it).
+fit, not beyond it). The bands are those of ``campaign plan``: floored by the measured
+spreads' own variance over the seeds; ``--no-floor`` gives the bands of the residuals alone.
 
-    python benchmarks/spread_bands.py DIR [DIR ...] [--pilot RULE]
+    python benchmarks/spread_bands.py DIR [DIR ...] [--pilot RULE] [--no-floor]
 """
 
 from __future__ import annotations
@@ -24,14 +25,15 @@ import numpy as np
 import xarray as xr
 
 from spraysolver.analysis.convergence import metric_names
-from spraysolver.campaign import spread
+from spraysolver.campaign import plan, spread
 
 
 def predictions(
-    directory: Path, pilot: str | None = None
+    directory: Path, pilot: str | None = None, floor: bool = True
 ) -> list[tuple[str, str, int, float, float, float]]:
     """``(metric, rule, nx, measured, low, high)`` of every next-level prediction (with
-    ``pilot``'s spread at that level in the fit, when given)."""
+    ``pilot``'s spread at that level in the fit, when given; without the bands' floor of
+    measurement variance when ``floor`` is false)."""
     found = []
     with xr.open_dataset(directory / "campaign.nc") as ds:
         ds.load()
@@ -40,8 +42,10 @@ def predictions(
     for metric in metric_names(ds):
         if ds[metric].attrs.get("norm") != "L2":
             continue
-        sigma = ds[f"{metric}_cell_std"].values  # (rule, nx)
-        ppc = ds["n_parcels_target"].values / ds["n_cells"].values
+        points = plan.measured(ds, metric)  # (rule, nx) arrays
+        sigma, ppc = points["sigma"], points["ppc"]
+        if not floor:
+            points["variance"] = None
         for k in range(2, len(nx)):
             before = np.zeros_like(sigma, bool)
             before[:, :k] = True
@@ -49,7 +53,7 @@ def predictions(
                 before[rules.index(pilot), k] = True
             try:
                 model = spread.fit(
-                    np.broadcast_to(dx, sigma.shape)[before], ppc[before], sigma[before]
+                    **{key: v if v is None else v[before] for key, v in points.items()}
                 )
             except ValueError:
                 continue
@@ -65,10 +69,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dirs", type=Path, nargs="+", metavar="DIR")
     parser.add_argument("--pilot", help="a rule whose spread at the predicted level is fitted")
+    parser.add_argument(
+        "--no-floor",
+        action="store_true",
+        help="bands from the fit's residuals alone, without the spreads' measurement variance",
+    )
     args = parser.parse_args(argv)
     inside = []
     for directory in args.dirs:
-        for metric, rule, nx, measured, low, high in predictions(directory, args.pilot):
+        for metric, rule, nx, measured, low, high in predictions(
+            directory, args.pilot, not args.no_floor
+        ):
             hit = low <= measured <= high
             inside.append(hit)
             print(
