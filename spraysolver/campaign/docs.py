@@ -173,7 +173,9 @@ warning: `gamma = 1` when the fitted rules' levels lie on one line `ppc ∝ dx^-
 `alpha = 1` with a single cell size. For a target order `p` (and a target spread at one
 level, by default the one measured at the finest level of `--rule`) it prints for each
 level the planned spread with its 95 % prediction band (Student's t on the fit's residual
-degrees of freedom; none when it has none), the parcels per cell, the total parcels and the
+variance, or on the measured spreads' own variance over the seeds, their jackknife, where
+that is larger: a fit of few levels can lie closer to a line than its seeds allow; none when
+neither is known), the parcels per cell, the total parcels and the
 wall time per run, and the `[parcels]` rule that gives them (`power` with `b = (2p - alpha)
 / gamma`, and `expected_order = p`); a level that would get fewer than one
 parcel per cell is named in a warning. The wall time comes from seconds per step, per

@@ -158,3 +158,47 @@ def test_bands_floored_by_the_seeds_variance_cover(levels):
         inside.append(low <= np.exp(y) <= high)
     coverage = np.mean(inside)
     assert 0.92 <= coverage <= (0.98 if levels == 2 else 0.995)
+
+
+def test_plan_reads_each_spreads_variance_from_the_seeds_of_campaign_nc():
+    # a campaign.nc of one L2 metric, two rules on two levels, 5 seeds: plan.measured must
+    # give, per (rule, level), the variance of log sigma^2 that a brute-force jackknife over
+    # the seeds' fields gives (cell_std recomputed from the fields without each seed), and a
+    # two-level fit, which has no residual degree of freedom, a band from it
+    import xarray as xr
+
+    from spraysolver.campaign import plan
+
+    rng = np.random.default_rng(7)
+    seeds, cells = 5, 12
+    fields = rng.standard_normal((2, 2, seeds, cells)) * np.array([1.0, 0.6])[None, :, None, None]
+
+    def cell_std(f):  # the L2 norm (rms over cells) of the per-cell std over seeds
+        return np.sqrt(np.mean(np.var(f, axis=0, ddof=1)))
+
+    deviation = np.sqrt(np.mean((fields - fields.mean(axis=2, keepdims=True)) ** 2, axis=3))
+    ds = xr.Dataset(
+        {
+            "M": (("rule", "nx", "seed"), deviation, {"norm": "L2"}),
+            "M_deviation": (("rule", "nx", "seed"), deviation),
+            "M_cell_std": (("rule", "nx"), np.vectorize(cell_std, signature="(s,c)->()")(fields)),
+            "n_parcels_target": (("rule", "nx"), [[256.0, 512.0], [256.0, 2048.0]]),
+            "n_cells": ("nx", [16.0, 32.0]),
+            "dx": ("nx", [0.05 / 16, 0.05 / 32]),
+        },
+        coords={"rule": ["b0", "b2"], "nx": [16, 32]},
+    )
+    points = plan.measured(ds, "M")
+    for r in range(2):
+        for k in range(2):
+            f = fields[r, k]
+            left_out = np.array([np.log(cell_std(np.delete(f, i, axis=0))) for i in range(seeds)])
+            # jackknife of log sigma, made unbiased for a sample variance ((n - 2) / (n - 1),
+            # convergence.STATISTICS), times 4 for log sigma^2
+            jack = (seeds - 1) / seeds * np.sum((left_out - left_out.mean()) ** 2)
+            expected = 4 * (seeds - 2) / (seeds - 1) * jack
+            assert points["sigma"][r, k] == pytest.approx(cell_std(f), rel=1e-12)
+            assert points["variance"][r, k] == pytest.approx(expected, rel=1e-9)
+            assert points["variance_dof"][r, k] == seeds - 1
+    model = plan.fit_model(ds, "M", ["b0"])
+    assert model.dof == 0 and np.isfinite(model.band(0.05 / 64, 16.0)).all()
