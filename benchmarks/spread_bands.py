@@ -9,7 +9,8 @@ prediction band. Prints one line per prediction and the fraction covered.
 With ``--pilot RULE`` the fit for level ``k`` also holds RULE's spread at level ``k``, and
 only the other rules are predicted: the band a user's ``campaign plan`` gives for a level
 the pilot has already run (a law that changes between the last two meshes is then in the
-fit, not beyond it). The bands are those of ``campaign plan``: floored by the measured
+fit, not beyond it). Rules that share their runs at a level (the same parcels) are one
+prediction there. The bands are those of ``campaign plan``: floored by the measured
 spreads' own variance over the seeds; ``--no-floor`` gives the bands of the residuals alone.
 
     python benchmarks/spread_bands.py DIR [DIR ...] [--pilot RULE] [--no-floor]
@@ -57,8 +58,16 @@ def predictions(
                 )
             except ValueError:
                 continue
+            seen = (
+                set()
+                if pilot is None
+                else {(ppc[rules.index(pilot), k], sigma[rules.index(pilot), k])}
+            )
             for r, rule in enumerate(rules):
-                if rule != pilot and np.isfinite(sigma[r, k]) and sigma[r, k] > 0:
+                # two rules with the same parcels at a level are the same runs: one prediction
+                same = (ppc[r, k], sigma[r, k]) in seen
+                seen.add((ppc[r, k], sigma[r, k]))
+                if not same and np.isfinite(sigma[r, k]) and sigma[r, k] > 0:
                     low, high = model.band(float(dx[k]), float(ppc[r, k]))
                     if np.isfinite(low):
                         found.append((metric, rule, int(nx[k]), float(sigma[r, k]), low, high))
