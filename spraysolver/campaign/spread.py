@@ -39,7 +39,7 @@ out far below the seed noise the spreads are known to carry: three levels that h
 on a line give a band a few per cent wide, which the next level's own seed noise alone
 leaves. So where the measurement variance ``v_i`` of each ``log sigma_i^2`` is known (its
 jackknife over the seeds, ``convergence.level_estimate``), the band uses ``s_eff^2 = max(s^2,
-v)``, ``v`` the mean of the ``v_i``: the next level is measured with the same seeds, so its
+v)``, ``v`` the mean of the ``v_i``: the next level is measured with as many seeds, so its
 spread carries at least that variance, and the fitted parameters at least what it implies.
 Student's t then takes the degrees of freedom of whichever of the two is used, for ``v`` the
 Welch-Satterthwaite ``(sum v_i)^2 / sum v_i^2 / (n_i - 1)``. A fit without residual degrees
