@@ -330,11 +330,14 @@ def test_a_signal_stops_a_campaign_and_a_rerun_continues(tmp_path, workers, sig)
     proc = start(*cmd, start_new_session=True)
     wait_for(lambda: _completed(out) >= 2, proc)
     workers_before = _children(proc.pid)
+    # a failure here, not below, if the campaign ended before the signal could reach it
+    # (Popen.send_signal does nothing to a process that has exited)
+    assert proc.poll() is None, f"the campaign ended first: {_completed(out)} runs completed"
     proc.send_signal(sig)
     # the running runs stop within a step (milliseconds here) and the workers exit: far
     # under the 120 s after which an interrupted pool kills its workers
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + sig, err
+    out_text, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, (out_text, err)
     assert "campaign interrupted" in err and "Traceback" not in err, err
     stopped = _completed(out)
     assert stopped < RUNS and not (out / "campaign.nc").exists()
