@@ -100,6 +100,12 @@ parcel (0.29 ms for 16,384 parcels on one thread), so a second thread saves more
 hand-off from about 6,000 parcels each."""
 
 
+def light_rows(row_cells: int) -> int:
+    """The ``grain`` of a light gas kernel cut into rows of ``row_cells`` cells: the rows
+    that hold ``LIGHT_CELLS`` cells (rounded up)."""
+    return -(-LIGHT_CELLS // row_cells)
+
+
 def run_pieces(
     kernel: Callable, pieces: int, *args, tasks_per_thread: int = 1, grain: int = 1
 ) -> None:

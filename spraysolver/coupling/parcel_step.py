@@ -76,7 +76,7 @@ from spraysolver.grid import Geometry, Grid
 from spraysolver.jit import kernel
 from spraysolver.spray.droplet import N_EXCHANGE, droplet_pass
 from spraysolver.spray.parcels import ALIVE, DEAD, Parcels
-from spraysolver.threads import LIGHT_CELLS, run_pieces, threads_for
+from spraysolver.threads import light_rows, run_pieces, threads_for
 
 BLOCK = 256
 """Parcels per block: the block arrays (``N_GAS + N_SAVED + N_EXCHANGE`` rows, 38 KiB)
@@ -236,8 +236,7 @@ class ParcelStep:
             lifetimes,
             tasks_per_thread=TASKS_PER_THREAD,
         )
-        light = -(-LIGHT_CELLS // g.nx)  # rows
-        run_pieces(add_windows, g.ny, S, windows, first, offsets, g, grain=light)
+        run_pieces(add_windows, g.ny, S, windows, first, offsets, g, grain=light_rows(g.nx))
         return float(lifetimes.min()) if first.size else np.inf
 
 

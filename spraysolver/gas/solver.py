@@ -12,7 +12,7 @@ from spraysolver.gas.transport import max_diffusive_rate
 from spraysolver.grid import Grid
 from spraysolver.materials.air import N_CARRIER_PARAMS
 from spraysolver.materials.fuels import N_FUEL_PARAMS
-from spraysolver.threads import LIGHT_CELLS, run_pieces, threads_for
+from spraysolver.threads import light_rows, run_pieces, threads_for
 
 MIN_CELLS_PER_THREAD = 2048
 """Cells a thread of the gas step gets at least (a 64 x 32 mesh per thread: about 0.1 ms
@@ -100,8 +100,8 @@ class Gas:
         boundary conditions); returns ``W``."""
         gx, gy, nx, ny = self._bounds
         with threads_for(self._pieces):
-            light = -(-LIGHT_CELLS // nx)  # rows
-            run_pieces(conservative_to_primitive, ny, U, W, self.thermo, gx, gy, nx, grain=light)
+            grain = light_rows(nx)
+            run_pieces(conservative_to_primitive, ny, U, W, self.thermo, gx, gy, nx, grain=grain)
         fill_ghosts(W, self.grid, self.boundaries)
         return W
 
@@ -122,8 +122,8 @@ class Gas:
     def advance(self, dt: float) -> None:
         """Advance ``U`` by ``dt`` seconds with the SSP Runge-Kutta scheme."""
         with threads_for(self._pieces):
-            rows, light = self.U.shape[0] * self.U.shape[1], -(-LIGHT_CELLS // self.U.shape[2])
-            run_pieces(copy_state, rows, self.U, self._U0, grain=light)
+            rows = self.U.shape[0] * self.U.shape[1]
+            run_pieces(copy_state, rows, self.U, self._U0, grain=light_rows(self.U.shape[2]))
             for (a, b), weight in zip(self.stages, self.stage_weights, strict=True):
                 self.run_stage(self.update_primitives(), a, b, dt, weight)
 

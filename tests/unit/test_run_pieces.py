@@ -47,3 +47,11 @@ def test_two_grains_are_cut_for_two_threads(two_threads):
     run_pieces(record, 2 * LIGHT_CELLS, seen, tasks_per_thread=4, grain=LIGHT_CELLS)
     ranges = sorted((first, end) for _, first, end in seen)
     assert ranges == [(k * LIGHT_CELLS // 4, (k + 1) * LIGHT_CELLS // 4) for k in range(8)]
+
+
+@pytest.mark.parametrize("row_cells", [1, 100, 128, LIGHT_CELLS, LIGHT_CELLS + 1])
+def test_light_rows_are_the_fewest_rows_that_hold_light_cells(row_cells):
+    from spraysolver.threads import light_rows
+
+    rows = light_rows(row_cells)
+    assert rows * row_cells >= LIGHT_CELLS and (rows - 1) * row_cells < LIGHT_CELLS
