@@ -22,7 +22,7 @@ not average down):
 
     ppc(dx) = C dx^alpha / sigma*(dx)^2.
 
-Each fit uses all measured levels.
+Each fit uses the finest three measured levels (``spread.FINEST``).
 
 With ``pilot = "NAME"`` (a non-adaptive rule of the campaign run on all of this rule's levels,
 typically ``fixed-per-cell``), the next level is predicted from the pilot's own step to it

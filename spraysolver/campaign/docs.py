@@ -161,8 +161,11 @@ the metric's mean (a case that samples nothing, so every seed gives the same fie
 the rule with a note: no parcel number steers it.
 
 `plan` fits the spread model `sigma^2 = C dx^alpha / ppc^gamma` to the measured per-cell
-spread of every level of the rules named by `--fit` (default: all; leave out rules of
-another sampling, whose spread follows another law). `gamma = 1` is the variance of a mean
+spread of the finest three levels of the rules named by `--fit` (default: all; leave out
+rules of another sampling, whose spread follows another law). Coarser levels are left out, and
+the fit says how many: the law bends under refinement (on the 1D injected spray `alpha` rises
+from 0.07-0.36 on 16-64 cells to 0.69-0.89 on 64-256), and they would pull the prediction of
+the next level towards the coarse meshes' law. `gamma = 1` is the variance of a mean
 of independent parcels; `alpha = 1` is the transient regime of the paper, where the parcels
 cross many cells relative to the gas during their life and the noise of successive steps
 averages out; `alpha = 0` is a spray that moves with the gas, whose noise does not average

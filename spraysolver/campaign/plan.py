@@ -1,8 +1,10 @@
 """``spraysolver campaign plan DIR --order P``: parcel budgets and cost for a target order.
 
 Spread model (``spraysolver.campaign.spread``): ``sigma^2 = C dx^alpha / ppc^gamma``, fitted
-by least squares to the per-cell spread over seeds (``M_cell_std`` of ``campaign.nc``) of every
-level of the rules given with ``--fit`` (default: all of the campaign's rules), so the plan
+by least squares to the per-cell spread over seeds (``M_cell_std`` of ``campaign.nc``) of the
+finest three levels (``spread.FINEST``: the law bends under refinement, and coarser levels
+would pull it towards the coarse meshes' law) of the rules given with ``--fit`` (default: all
+of the campaign's rules), so the plan
 uses the regime the case is in, not an assumed one: ``alpha`` may come out negative (a spray
 whose noise does not average down under refinement) and ``gamma`` other than 1. What the
 pilot cannot determine is assumed and said (``gamma = 1`` when the fitted rules do not
@@ -229,8 +231,9 @@ def measured(ds: xr.Dataset, metric: str) -> dict[str, np.ndarray]:
 def fit_model(
     ds: xr.Dataset, metric: str, rules: list[str], gamma: float | None = None
 ) -> spread.SpreadModel:
-    """The spread model of ``metric`` fitted to every measured level of ``rules`` (``gamma``
-    fixed if given), its bands floored by the spreads' measurement variance."""
+    """The spread model of ``metric`` fitted to the finest ``spread.FINEST`` measured levels
+    of ``rules`` (``gamma`` fixed if given), its bands floored by the spreads' measurement
+    variance."""
     names = [str(r) for r in ds["rule"].values]
     rows = [names.index(rule) for rule in rules]
     points = {key: value[rows] for key, value in measured(ds, metric).items()}

@@ -16,13 +16,13 @@ least squares on
 
     log sigma^2 = log C + alpha log dx - gamma log ppc
 
-over every measured point (rule, level) given. ``gamma`` can only be fitted when the points
-separate the cell size from the parcels per cell: two rules whose parcels grow differently
-with ``nx`` (or the same law from different ``n_ref``). The points of one ``power`` rule lie
-on one line ``ppc ∝ dx^-(b - dim)``, along which only ``alpha - gamma (b - dim)`` is seen;
-then ``gamma = 1`` is assumed and flagged (``alpha`` is then the rule's effective exponent,
-right along that rule's own line and not off it). ``alpha = 1`` is assumed when only one cell
-size was measured.
+over the measured points (rule, level) of the finest ``FINEST`` cell sizes given. ``gamma``
+can only be fitted when the points separate the cell size from the parcels per cell: two
+rules whose parcels grow differently with ``nx`` (or the same law from different ``n_ref``).
+The points of one ``power`` rule lie on one line ``ppc ∝ dx^-(b - dim)``, along which only
+``alpha - gamma (b - dim)`` is seen; then ``gamma = 1`` is assumed and flagged (``alpha`` is
+then the rule's effective exponent, right along that rule's own line and not off it).
+``alpha = 1`` is assumed when only one cell size was measured.
 
 A fitted rule's alpha depends on the rule when ``gamma`` is not 1: fitting ``gamma = 1`` to
 data with ``gamma = 1.2`` gives ``alpha_eff = alpha - (1 - gamma) (b - dim)`` that rises by
@@ -56,6 +56,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+FINEST = 3
+"""How many of the finest cell sizes measured the law is fitted to; coarser levels are left
+out. The law bends under refinement: the local ``alpha`` of the 1D injected spray's fixed
+parcels per cell (``b = 0``) is 0.07-0.36 between 16 and 64 cells and 0.69-0.89 between 64
+and 256 (``Y_vapor`` and ``T``), and a fit that keeps the coarse levels predicts the next
+level with the coarse meshes' law. Three, as an observed order of accuracy is taken from the
+finest three grids (Roache, *Verification and Validation in Computational Science and
+Engineering*, 1998): the fewest that leave one rule's ``C`` and ``alpha`` a residual degree
+of freedom."""
+
 COLLINEAR = 1e-6
 """Smallest singular value, relative to the largest, of the centred ``(log dx, log ppc)``
 columns for which ``gamma`` counts as separable from ``alpha``."""
@@ -69,7 +79,8 @@ class SpreadModel:
     ``alpha_se``, ``gamma_se`` the standard errors (nan without a residual degree of freedom
     or when assumed); ``unscaled`` the covariance of the fitted ``(log C, alpha, gamma)``
     over the residual variance ``s2`` (zero rows and columns for assumed ones), ``dof`` the
-    residual degrees of freedom, ``separable`` whether the points could have fitted
+    residual degrees of freedom, ``coarse_left_out`` how many of the coarser cell sizes given
+    were not fitted (``FINEST``), ``separable`` whether the points could have fitted
     ``gamma`` (false when they lie on one line ``ppc ∝ dx^-b``); ``floor`` the mean
     measurement variance of the points' ``log sigma^2`` and ``floor_dof`` its degrees of
     freedom (nan when not given: the band then rests on ``s2`` alone)."""
@@ -86,6 +97,7 @@ class SpreadModel:
     dof: int
     points: int
     separable: bool
+    coarse_left_out: int = 0
     floor: float = math.nan
     floor_dof: float = math.nan
 
@@ -122,7 +134,12 @@ class SpreadModel:
             f"sigma^2 = C dx^alpha / ppc^gamma: C = {self.C:.4g}, "
             f"{value('alpha', self.alpha, self.alpha_se, self.alpha_fitted)}, "
             f"{value('gamma', self.gamma, self.gamma_se, self.gamma_fitted)} "
-            f"({self.points} measured spreads, {self.dof} residual degree(s) of freedom)"
+            f"({self.points} measured spreads, {self.dof} residual degree(s) of freedom"
+            + (
+                f"; the finest {FINEST} cell sizes, {self.coarse_left_out} coarser left out)"
+                if self.coarse_left_out
+                else ")"
+            )
         )
 
 
@@ -134,7 +151,8 @@ def fit(
     variance: np.ndarray | None = None,
     variance_dof: np.ndarray | None = None,
 ) -> SpreadModel:
-    """The spread model of the points where ``sigma`` is finite and positive.
+    """The spread model of the points where ``sigma`` is finite and positive, on the finest
+    ``FINEST`` cell sizes among them.
 
     ``gamma`` given fixes it (the adaptive rule's effective law along its own levels);
     otherwise it is fitted when the points separate ``dx`` from ``ppc`` and assumed 1 when
@@ -145,6 +163,10 @@ def fit(
     ok = np.isfinite(sigma) & (sigma > 0) & np.isfinite(ppc) & (ppc > 0)
     if not ok.any():
         raise ValueError("no measured spread (needs 2 or more seeds)")
+    sizes = np.unique(np.round(np.log(dx[ok]), 12))
+    coarse_left_out = max(sizes.size - FINEST, 0)
+    if coarse_left_out:
+        ok &= np.round(np.log(dx), 12) <= sizes[FINEST - 1]
     floor, floor_dof = math.nan, math.nan
     if variance is not None:
         v = np.asarray(variance, float).ravel()
@@ -198,6 +220,7 @@ def fit(
         dof=dof,
         points=int(x.size),
         separable=bool(separable),
+        coarse_left_out=coarse_left_out,
         floor=floor,
         floor_dof=floor_dof,
     )

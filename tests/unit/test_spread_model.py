@@ -52,6 +52,25 @@ def test_one_power_rule_sees_only_its_effective_alpha():
     assert off == pytest.approx(16 ** ((gamma - 1) / 2), rel=1e-9)
 
 
+def test_a_law_that_bends_is_fitted_on_the_finest_levels_only(monkeypatch):
+    # alpha 0.1 from 16 to 64 cells, then 0.8 from 64 to 256 (the 1D injected spray's kind of
+    # bend), two rules, exact data: the finest three cell sizes (64-256) hold one law, which
+    # the fit recovers to round-off and extrapolates to 512 cells; a fit of all five levels
+    # mixes the two slopes and predicts 512 cells too high
+    nx = np.array([16, 32, 64, 128, 256])
+    dx, ppc = pilot([0.0, 1.0], levels=nx)
+    fine = dx <= 0.05 / 64
+    sigma2 = np.where(fine, 3e-4 * dx**0.8, 3e-4 * (0.05 / 64) ** 0.7 * dx**0.1) / ppc
+    model = spread.fit(dx, ppc, np.sqrt(sigma2))
+    assert model.coarse_left_out == 2 and "2 coarser left out" in model.describe()
+    assert model.alpha == pytest.approx(0.8, abs=1e-10)
+    assert model.gamma == pytest.approx(1.0, abs=1e-10)
+    truth = np.sqrt(3e-4 * (0.05 / 512) ** 0.8 / 64.0)
+    assert model.sigma(0.05 / 512, 64.0) == pytest.approx(truth, rel=1e-9)
+    monkeypatch.setattr(spread, "FINEST", 5)
+    assert spread.fit(dx, ppc, np.sqrt(sigma2)).sigma(0.05 / 512, 64.0) > 1.2 * truth
+
+
 def test_one_level_assumes_the_transient_alpha():
     model = spread.fit(DX[:1], np.array([8.0]), np.array([0.01]))
     assert not model.alpha_fitted and model.alpha == 1.0 and not model.gamma_fitted
