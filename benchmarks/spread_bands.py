@@ -14,9 +14,12 @@ the pilot has already run (a law that changes between the last two meshes is the
 fit, not beyond it). Rules that share their runs at a level (the same parcels) are one
 prediction there. The bands are those of ``campaign plan``: floored by the measured
 spreads' own variance over the seeds; ``--no-floor`` gives the bands of the residuals alone,
-``--finest N`` a fit to the finest ``N`` levels before ``k`` (99: all of them).
+``--finest N`` a fit to the finest ``N`` levels before ``k`` (99: all of them), and
+``--leave-out RULE ...`` skips the families of those rules (runs that another campaign given
+already counts).
 
     python benchmarks/spread_bands.py DIR [DIR ...] [--pilot RULE] [--no-floor] [--finest N]
+        [--leave-out RULE ...]
 """
 
 from __future__ import annotations
@@ -49,11 +52,12 @@ def families(ds: xr.Dataset) -> list[list[str]]:
 
 
 def predictions(
-    directory: Path, pilot: str | None = None, floor: bool = True
+    directory: Path, pilot: str | None = None, floor: bool = True, leave_out: tuple = ()
 ) -> list[tuple[str, str, int, float, float, float]]:
     """``(metric, rule, nx, measured, low, high)`` of every next-level prediction (with
     ``pilot``'s spread at that level in the fit, when given; without the bands' floor of
-    measurement variance when ``floor`` is false)."""
+    measurement variance when ``floor`` is false; none of the families holding a rule named
+    in ``leave_out``)."""
     found = []
     with xr.open_dataset(directory / "campaign.nc") as ds:
         ds.load()
@@ -67,7 +71,7 @@ def predictions(
         if not floor:
             points["variance"] = None
         for family, k in [(f, k) for f in families(ds) for k in range(2, len(nx))]:
-            if pilot is not None and pilot not in family:
+            if (pilot is not None and pilot not in family) or set(family) & set(leave_out):
                 continue
             before = np.zeros_like(sigma, bool)
             before[[rules.index(r) for r in family], :k] = True
@@ -110,13 +114,20 @@ def main(argv: list[str] | None = None) -> int:
         default=spread.FINEST,
         help=f"how many of the finest levels the law is fitted to (default {spread.FINEST})",
     )
+    parser.add_argument(
+        "--leave-out",
+        nargs="+",
+        default=(),
+        metavar="RULE",
+        help="leave out the families of these rules (runs another campaign already counts)",
+    )
     args = parser.parse_args(argv)
     spread.FINEST = args.finest
     inside, summary = [], []
     for directory in args.dirs:
         hits, widths = [], []
         for metric, rule, nx, measured, low, high in predictions(
-            directory, args.pilot, not args.no_floor
+            directory, args.pilot, not args.no_floor, args.leave_out
         ):
             hits.append(low <= measured <= high)
             widths.append(high / low)
