@@ -4,12 +4,12 @@ Spread model (``spraysolver.campaign.spread``): ``sigma^2 = C dx^alpha / ppc^gam
 by least squares to the per-cell spread over seeds (``M_cell_std`` of ``campaign.nc``) of the
 finest three levels (``spread.FINEST``: the law bends under refinement, and coarser levels
 would pull it towards the coarse meshes' law) of the rules given with ``--fit`` (default: all
-of the campaign's rules), so the plan
-uses the regime the case is in, not an assumed one: ``alpha`` may come out negative (a spray
-whose noise does not average down under refinement) and ``gamma`` other than 1. What the
-pilot cannot determine is assumed and said (``gamma = 1`` when the fitted rules do not
-separate cell size from parcels per cell; ``alpha = 1`` with a single cell size), and every
-planned level gets the 95 % prediction band of the spread it will show.
+of the campaign's rules), so the plan uses the regime the case is in, not an assumed one:
+``alpha`` may come out negative (a spray whose noise does not average down under refinement)
+and ``gamma`` other than 1. What the pilot cannot determine is assumed and said (``gamma =
+1`` when the fitted rules do not separate cell size from parcels per cell; ``alpha = 1`` with
+a single cell size), and every planned level gets the 95 % prediction band of the spread it
+will show.
 
 For a target order ``p`` and a target error ``E`` at level ``nx_at`` (default: the spread
 measured at the finest level), each level needs
