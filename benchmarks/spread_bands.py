@@ -63,6 +63,11 @@ def predictions(
         ds.load()
     rules = [str(r) for r in ds["rule"].values]
     nx, dx = ds["nx"].values, ds["dx"].values
+    fitted = [
+        f
+        for f in families(ds)
+        if (pilot is None or pilot in f) and not set(f) & set(leave_out)
+    ]
     for metric in metric_names(ds):
         if ds[metric].attrs.get("norm") != "L2":
             continue
@@ -70,9 +75,7 @@ def predictions(
         sigma, ppc = points["sigma"], points["ppc"]
         if not floor:
             points["variance"] = None
-        for family, k in [(f, k) for f in families(ds) for k in range(2, len(nx))]:
-            if (pilot is not None and pilot not in family) or set(family) & set(leave_out):
-                continue
+        for family, k in [(f, k) for f in fitted for k in range(2, len(nx))]:
             before = np.zeros_like(sigma, bool)
             before[[rules.index(r) for r in family], :k] = True
             if pilot is not None:
