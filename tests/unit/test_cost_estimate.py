@@ -2,11 +2,16 @@
 default ``Estimator``) orders real runs as their measured wall times do.
 
 Five tiny runs of ``cases/evaporating-cloud-1d`` (16 to 64 cells, 1e2 to 3e4 parcels, 1e-4
-s simulated) are timed in this process after a warm-up run (numba's cache loaded). Timing
-noise on the shared 2-core machine is about 5 % for runs of a second (``cost.TIMING_NOISE``)
-and up to ~50 % for runs of a few hundredths of a second (another process's burst); so only
-pairs whose estimates differ by more than a factor 2 must come out in the same order, a gap
-no such noise closes (at least 5 of the 10 pairs do).
+s simulated) are timed in this process after a warm-up run (numba's cache loaded), on one
+thread and by this process's CPU time, not by the clock: the fast suite runs two pytest
+workers on two cores, and while the other worker runs a threaded test the clock also counts
+the time this process waits for a core (in one such run, a run estimated at more than twice
+the work of another came out faster by the clock, 0.26 s against 0.31 s). On one thread a
+run's CPU time is its wall time on a quiet machine. The remaining noise (caches, clock
+frequency) is about 5 % for runs of a second (``cost.TIMING_NOISE``) and up to ~30 % for
+runs of a few hundredths of a second; so only pairs whose estimates differ by more than a
+factor 2 must come out in the same order, a gap no such noise closes (at least 5 of the 10
+pairs do).
 """
 
 from __future__ import annotations
@@ -40,13 +45,23 @@ def _measure(overrides: list[str], tmp_path) -> float:
     from spraysolver.simulation import Simulation
 
     case = load_case(CASE, COMMON + overrides)
-    start = time.perf_counter()
+    start = time.process_time()
     run_simulation(Simulation(case), tmp_path / "_".join(overrides).replace("=", ""))
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def test_estimates_order_real_runs_as_their_wall_times(tmp_path):
+    from spraysolver.threads import set_threads
+
     estimate = cost.estimator([])
+    set_threads(1)  # CPU time is wall time only on one thread (see the module text)
+    try:
+        _times(estimate, tmp_path)
+    finally:
+        set_threads(None)
+
+
+def _times(estimate: cost.Estimator, tmp_path) -> None:
     _measure(RUNS["nx16-few"], tmp_path / "warmup")
     guess, wall = {}, {}
     for name, overrides in RUNS.items():
