@@ -10,7 +10,8 @@ the coarser mesh by exact cell averaging (factor 2 per refinement, or none):
     python benchmarks/lattice_parcel_error.py diff OUT/base_nx64_n16384.npz OUT/base_nx64_n65536.npz
 
 Extra ``KEY=VALUE`` arguments after the tag are case overrides (``--set`` syntax). These are
-the runs behind the eliminations of ``docs/convergence-study.md`` (injected sprays).
+the runs behind the eliminations and the orders at a million parcels of
+``docs/convergence-study.md`` (injected sprays).
 """
 
 from __future__ import annotations
