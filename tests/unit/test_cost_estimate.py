@@ -7,11 +7,11 @@ thread and by this process's CPU time, not by the clock: the fast suite runs two
 workers on two cores, and while the other worker runs a threaded test the clock also counts
 the time this process waits for a core (in one such run, a run estimated at more than twice
 the work of another came out faster by the clock, 0.26 s against 0.31 s). On one thread a
-run's CPU time is its wall time on a quiet machine. The remaining noise (caches, clock
-frequency) is about 5 % for runs of a second (``cost.TIMING_NOISE``) and up to ~30 % for
-runs of a few hundredths of a second; so only pairs whose estimates differ by more than a
-factor 2 must come out in the same order, a gap no such noise closes (at least 5 of the 10
-pairs do).
+run's CPU time is its wall time on a quiet machine. The noise left (caches and memory
+shared with the other worker, clock frequency) is about 5 % for runs of a second
+(``cost.TIMING_NOISE``) and larger for runs of a few hundredths of a second; so only pairs
+whose estimates differ by more than a factor 2 must come out in the same order, a gap no
+such noise closes (at least 5 of the 10 pairs do).
 """
 
 from __future__ import annotations
