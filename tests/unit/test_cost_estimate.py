@@ -43,35 +43,27 @@ FACTOR = 2.0
 def _measure(overrides: list[str], tmp_path) -> float:
     from spraysolver.run.driver import run_simulation
     from spraysolver.simulation import Simulation
+    from spraysolver.threads import threads_for
 
     case = load_case(CASE, COMMON + overrides)
-    start = time.process_time()
-    run_simulation(Simulation(case), tmp_path / "_".join(overrides).replace("=", ""))
-    return time.process_time() - start
+    with threads_for(1):  # CPU time is wall time only on one thread (see the module text)
+        start = time.process_time()
+        run_simulation(Simulation(case), tmp_path / "_".join(overrides).replace("=", ""))
+        return time.process_time() - start
 
 
 def test_estimates_order_real_runs_as_their_wall_times(tmp_path):
-    from spraysolver.threads import set_threads
-
     estimate = cost.estimator([])
-    set_threads(1)  # CPU time is wall time only on one thread (see the module text)
-    try:
-        _times(estimate, tmp_path)
-    finally:
-        set_threads(None)
-
-
-def _times(estimate: cost.Estimator, tmp_path) -> None:
     _measure(RUNS["nx16-few"], tmp_path / "warmup")
-    guess, wall = {}, {}
+    guess, spent = {}, {}
     for name, overrides in RUNS.items():
         guess[name] = estimate.seconds(cost.case_work(load_case(CASE, COMMON + overrides)))
-        wall[name] = min(_measure(overrides, tmp_path / f"{name}-{k}") for k in range(2))
+        spent[name] = min(_measure(overrides, tmp_path / f"{name}-{k}") for k in range(2))
     compared = 0
     for a, b in itertools.permutations(RUNS, 2):
         if guess[a] > FACTOR * guess[b]:
             compared += 1
-            assert wall[a] > wall[b], (a, b, guess, wall)
+            assert spent[a] > spent[b], (a, b, guess, spent)
     assert compared >= 5, guess  # the check is not vacuous
 
 
